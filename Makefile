@@ -1,0 +1,27 @@
+# The two commands a newcomer needs (README): `make sil` and `make test`.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: sil test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+sil: $(STAMP)
+	$(BIN)/mcr sil --scenario hover-recovery --summary out/hover-recovery.json
+
+test: $(STAMP)
+	$(BIN)/ruff check firmware hal estimators sil tests tools
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/mcr bench sil --scenario hover-recovery --duration 60 --json
+	$(BIN)/mcr bench loop --json
+
+clean:
+	rm -rf $(VENV) out

@@ -1,0 +1,1 @@
+"""The RT/non-RT bridge: fixed-size records and the rings that carry them."""

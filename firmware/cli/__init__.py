@@ -1,0 +1,1 @@
+"""The ``mcr`` command line."""

@@ -1,0 +1,1 @@
+"""The companion (non-RT) side: links, logging, parameter storage, command handling."""

@@ -1,0 +1,35 @@
+"""Interface between the companion's pump and its services (MAVLink, MCAP logger, params).
+
+The pump reads records from the RT loop's out-ring(s), decodes them once and hands each to
+every service; services send commands back to the loop through :class:`CommandSink`. The
+pump runs in the companion process on the board and in real-time SIL, and inline (every N
+loop ticks, same code) in lockstep SIL.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from firmware.bridge.records import Kind
+
+
+class CommandSink(Protocol):
+    def send(self, kind: Kind, timestamp_ns: int, *values: object) -> None:
+        """Queue a COMMAND or PARAM_SET record for the RT loop (never blocks)."""
+        ...
+
+
+class Service(Protocol):
+    name: str
+
+    def start(self, commands: CommandSink) -> None: ...
+
+    def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
+        """One decoded record (the fields of SPECS[kind], in order)."""
+        ...
+
+    def poll(self, now_ns: int) -> None:
+        """Periodic work (sending telemetry, flushing files); ``now_ns`` is loop time."""
+        ...
+
+    def close(self) -> None: ...
