@@ -1,0 +1,447 @@
+"""The flight logger: a companion service writing every bridge record into one MCAP file.
+
+One file per logger session (a flight), named ``<boot time UTC>_<sequence>.mcap`` in the log
+directory (:data:`BOARD_LOG_DIR` on the board, :data:`SIL_LOG_DIR` relative to the working
+directory in SIL unless ``--log-dir`` says otherwise). Topics (schemas in
+:mod:`firmware.logs.schemas`, protobuf, zstd chunks):
+
+* ``/mcr/<kind>`` for every record kind of :mod:`firmware.bridge.records` (TELEMETRY with the
+  estimator state, setpoints, controller output and internals, allocation outputs and
+  saturation flags; IMU, MAG, BARO, POSITION samples losslessly as float64; EVENT; TIMING ...);
+* ``/mcr/pose`` (``foxglove.PoseInFrame``, decimated to ``pose_rate_hz``);
+* ``/log`` (``foxglove.Log``): events, mode changes, the logger's own notices;
+* ``/mcr/params`` (``mcr.ParameterSet``): a snapshot at start and every change;
+* ``/mcr/logger`` (``mcr.LoggerStatus``): the logger's health at every flush.
+
+Crash safety: every ``flush_interval_s`` of loop time (``poll``'s ``now_ns``, which is the
+monotonic clock on the board) the chunk in progress is ended, written and fsynced, so a
+SIGKILL or power cut loses at most about one interval. Degraded, not dead: a failing file
+layer (ENOSPC, EIO, unwritable directory) never raises out of the service; the logger marks
+itself FAILED (:attr:`McapLogger.status`, a ``statustext`` callback for the MAVLink link, a
+``foxglove.Log`` entry), keeps up to ``backlog_limit_bytes`` of data in memory, drops and
+counts the rest, and resumes writing the same file when a retry succeeds.
+
+Secrets: parameters or metadata whose names look like key material (:data:`SECRET_PATTERN`)
+are never written; the MAVLink signing key is not a parameter and never reaches the logger.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+from firmware import __version__
+from firmware.bridge.records import SPECS, TELEMETRY_FIELDS, Kind
+from firmware.companion.service import CommandSink
+from firmware.logs import schemas as S
+from firmware.logs.mcap_writer import McapWriter
+from firmware.logs.protobuf import FlatCodec, encode
+from firmware.params import ParamTable
+
+BOARD_LOG_DIR = "/var/log/mcr"
+SIL_LOG_DIR = "logs"
+"""SIL default: ``./logs`` under the working directory (``mcr sil --log-dir DIR`` overrides)."""
+
+SECRET_PATTERN = re.compile(r"KEY|SECRET|PASS|TOKEN|SIGN", re.IGNORECASE)
+
+FILE_RE = re.compile(r"^(?P<boot>\d{8}T\d{6}Z)_(?P<seq>\d{3,})\.mcap$")
+
+
+class LogState(IntEnum):
+    OK = 0
+    FAILED = 1
+    CLOSED = 2
+
+
+@dataclass(slots=True)
+class LoggerStatus:
+    """What the companion reports about logging (MAVLink SYS_STATUS logging bit, status)."""
+
+    state: LogState = LogState.OK
+    path: str = ""
+    reason: str = ""
+    failures: int = 0
+    messages_written: int = 0
+    messages_dropped: int = 0
+    bytes_written: int = 0
+    bad_records: int = 0
+
+
+# MAVLink MAV_SEVERITY of a record's EVENT -> foxglove.Log.Level
+_SEVERITY_TO_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
+SEV_ERROR = 3
+SEV_WARNING = 4
+SEV_INFO = 6
+
+
+def _event_text(code: int) -> str:
+    """Name of an event code if the firmware declares one (``firmware.events.EventCode``)."""
+    try:
+        from firmware.events import EventCode  # type: ignore[import-not-found]
+
+        return EventCode(code).name
+    except (ImportError, ValueError, AttributeError):
+        return f"event {code}"
+
+
+def _mode_text(mode: int) -> str:
+    try:
+        from firmware.modes import Mode
+
+        return Mode(mode).name
+    except (ImportError, ValueError):
+        return str(mode)
+
+
+def boot_time_ns() -> int:
+    """Wall-clock time of boot (ns since the Unix epoch): now minus CLOCK_MONOTONIC."""
+    return time.time_ns() - time.monotonic_ns()
+
+
+def log_file_name(boot_ns: int, seq: int) -> str:
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(boot_ns // 1_000_000_000))
+    return f"{stamp}_{seq:03d}.mcap"
+
+
+def next_sequence(log_dir: Path, boot_ns: int) -> int:
+    """1 + the highest sequence of the files of this boot in ``log_dir`` (1 if none)."""
+    stamp = log_file_name(boot_ns, 0).split("_")[0]
+    best = 0
+    try:
+        for p in log_dir.iterdir():
+            m = FILE_RE.match(p.name)
+            if m and m["boot"] == stamp:
+                best = max(best, int(m["seq"]))
+    except OSError:
+        pass
+    return best + 1
+
+
+class McapLogger:
+    """MCAP flight-log service (:class:`firmware.companion.service.Service`).
+
+    Parameters: ``log_dir`` directory (created if missing); ``params`` the companion's
+    parameter table (snapshot + changes); ``flush_interval_s`` the crash-safety bound
+    (seconds of loop time); ``retry_interval_s`` how often a failed file layer is retried;
+    ``backlog_limit_bytes`` compressed data kept while failing; ``pose_rate_hz`` rate of
+    ``/mcr/pose``; ``boot_ns`` wall-clock boot time for the file name (default: now minus
+    the monotonic clock); ``statustext(severity, text)`` called on failure and recovery;
+    ``ring_dropped()`` the pump's count of records lost in the ring; ``fsync`` False only
+    for benchmarks of the encoding path.
+    """
+
+    name = "logger"
+
+    def __init__(self, log_dir: str | os.PathLike[str] = SIL_LOG_DIR, *,
+                 params: ParamTable | None = None, flush_interval_s: float = 1.0,
+                 retry_interval_s: float = 1.0, backlog_limit_bytes: int = 4 << 20,
+                 pose_rate_hz: float = 50.0, boot_ns: int | None = None,
+                 metadata: dict[str, str] | None = None, compression: str = "zstd",
+                 statustext: Callable[[int, str], None] | None = None,
+                 ring_dropped: Callable[[], int] | None = None, fsync: bool = True) -> None:
+        if flush_interval_s <= 0:
+            raise ValueError("flush_interval_s must be positive")
+        self.log_dir = Path(log_dir)
+        self._params = params
+        self._flush_ns = int(flush_interval_s * 1e9)
+        self._retry_ns = int(retry_interval_s * 1e9)
+        self._backlog_limit = backlog_limit_bytes
+        self._pose_period_ns = int(1e9 / pose_rate_hz) if pose_rate_hz > 0 else 0
+        self._boot_ns = boot_time_ns() if boot_ns is None else boot_ns
+        self._metadata = {k: v for k, v in (metadata or {}).items()
+                          if not SECRET_PATTERN.search(k)}
+        self._compression = compression
+        self._statustext = statustext
+        self._ring_dropped = ring_dropped
+        self._fsync = fsync
+        self.status = LoggerStatus()
+        self._writer: McapWriter | None = None
+        self._handlers: dict[int, Callable[[int, tuple[object, ...]], None]] = {}
+        self._seq: dict[int, int] = {}
+        self._now = 0
+        self._last_flush = 0
+        self._last_pose = -(1 << 62)
+        self._last_mode = -1
+        self._reported_bad = False
+
+    # --- Service protocol -----------------------------------------------------------------
+
+    def start(self, commands: CommandSink | None = None) -> None:
+        seq = next_sequence(self.log_dir, self._boot_ns)
+        path = self.log_dir / log_file_name(self._boot_ns, seq)
+        self.status.path = str(path)
+        w = McapWriter(str(path), compression=self._compression)
+        self._writer = w
+        self._register(w)
+        w.add_metadata("mcr.flight", {
+            "boot_time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ",
+                                           time.gmtime(self._boot_ns // 1_000_000_000)),
+            "boot_time_ns": str(self._boot_ns), "sequence": str(seq),
+            "firmware_version": __version__, "time_base": "monotonic ns since boot",
+            "frames": "NED inertial, FRD body, quaternion scalar-first body->NED",
+            **self._metadata,
+        })
+        if self._params is not None:
+            self._write_params(0, [(d.name, self._params.get(d.name), d.type is int)
+                                   for d in self._params], snapshot=True)
+            self._params.subscribe(self._on_param_change)
+        self._open(0)
+
+    def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
+        self._now = timestamp_ns
+        handler = self._handlers.get(kind)
+        if handler is None:
+            return
+        try:
+            handler(timestamp_ns, values)
+        except (struct.error, TypeError, ValueError, IndexError) as exc:
+            self.status.bad_records += 1
+            if not self._reported_bad:
+                self._reported_bad = True
+                self._log(timestamp_ns, 3, f"unloggable {Kind(kind).name} record: {exc}")
+
+    def poll(self, now_ns: int) -> None:
+        if self._writer is None:
+            return
+        interval = self._flush_ns if self.status.state == LogState.OK else self._retry_ns
+        if now_ns - self._last_flush >= interval:
+            self._last_flush = now_ns
+            self._flush(now_ns)
+
+    def close(self) -> None:
+        w = self._writer
+        if w is None or self.status.state == LogState.CLOSED:
+            return
+        self._write_status(self._now)
+        try:
+            if not w.is_open:
+                w.start()
+            w.finish()
+        except OSError as exc:
+            w.abandon()
+            self.status.reason = f"log not finished ({_why(exc)}); run mcr log recover"
+            self.status.messages_dropped = w.stats.messages_dropped + w.backlog_messages
+        self.status.messages_written = w.stats.messages_written
+        self.status.bytes_written = w.stats.bytes_written
+        self.status.state = LogState.CLOSED
+
+    # --- setup ----------------------------------------------------------------------------
+
+    def _register(self, w: McapWriter) -> None:
+        for kind, spec in SPECS.items():
+            f = S.record_file(kind)
+            m = f.messages[0]
+            sid = w.add_schema(m.full_name, "protobuf", S.schema_bytes(f))
+            cid = w.add_channel(S.topic_of(kind), "protobuf", sid,
+                                {"record": kind.name, "fields": ",".join(spec.fields)})
+            codec = S.record_codec(kind)
+            self._handlers[kind] = self._flat_handler(cid, codec) if codec is not None \
+                else self._generic_handler(cid, m)
+        self._log_cid = w.add_channel(
+            S.LOG_TOPIC, "protobuf", w.add_schema("foxglove.Log", "protobuf",
+                                                  S.schema_bytes(S.LOG_FILE)))
+        self._pose_cid = w.add_channel(
+            S.POSE_TOPIC, "protobuf", w.add_schema("foxglove.PoseInFrame", "protobuf",
+                                                   S.schema_bytes(S.POSE_FILE)))
+        self._params_cid = w.add_channel(
+            S.PARAMS_TOPIC, "protobuf", w.add_schema("mcr.ParameterSet", "protobuf",
+                                                     S.schema_bytes(S.PARAMS_FILE)))
+        self._status_cid = w.add_channel(
+            S.LOGGER_TOPIC, "protobuf", w.add_schema("mcr.LoggerStatus", "protobuf",
+                                                     S.schema_bytes(S.LOGGER_FILE)))
+        tele = self._handlers[Kind.TELEMETRY]
+        idx = [TELEMETRY_FIELDS.index(n) for n in
+               ("mode", "q_w", "q_x", "q_y", "q_z", "pos_n_m", "pos_e_m", "pos_d_m")]
+
+        def telemetry(t: int, values: tuple[object, ...]) -> None:
+            tele(t, values)
+            mode = values[idx[0]]
+            if mode != self._last_mode:
+                if self._last_mode >= 0:
+                    self._log(t, 2, f"mode {_mode_text(self._last_mode)} -> "
+                                    f"{_mode_text(mode)}")  # type: ignore[arg-type]
+                self._last_mode = mode  # type: ignore[assignment]
+            if self._pose_period_ns and t - self._last_pose >= self._pose_period_ns:
+                self._last_pose = t
+                self._pose(t, *(values[i] for i in idx[1:]))  # type: ignore[arg-type]
+
+        self._handlers[Kind.TELEMETRY] = telemetry
+        event = self._handlers[Kind.EVENT]
+
+        def on_event(t: int, values: tuple[object, ...]) -> None:
+            event(t, values)
+            code, severity, arg = values
+            self._log(t, _SEVERITY_TO_LEVEL.get(int(severity), 0),  # type: ignore[call-overload]
+                      f"{_event_text(int(code))} (arg {arg!r})",  # type: ignore[call-overload]
+                      name="firmware")
+
+        self._handlers[Kind.EVENT] = on_event
+        if Kind.PARAM_SET in SPECS:
+            generic = self._handlers[Kind.PARAM_SET]
+
+            def on_param_set(t: int, values: tuple[object, ...]) -> None:
+                raw, value = values
+                name = raw.split(b"\0", 1)[0].decode(errors="replace") \
+                    if isinstance(raw, bytes) else str(raw)
+                if SECRET_PATTERN.search(name):
+                    return
+                generic(t, values)
+
+            self._handlers[Kind.PARAM_SET] = on_param_set
+
+    def _next_seq(self, cid: int) -> int:
+        s = self._seq.get(cid, 0) + 1
+        self._seq[cid] = s
+        return s
+
+    def _flat_handler(self, cid: int, codec: FlatCodec) -> Callable[[int, tuple[object, ...]],
+                                                                       None]:
+        enc = codec.encode
+        seqs = self._seq
+        seqs[cid] = 0
+
+        def handle(t: int, values: tuple[object, ...]) -> None:
+            n = seqs[cid] + 1
+            seqs[cid] = n
+            self._writer.add_message(cid, t, enc(values), t, n)  # type: ignore[union-attr]
+
+        return handle
+
+    def _generic_handler(self, cid: int, m: S.MessageDef) -> Callable[[int, tuple[object, ...]],
+                                                                        None]:
+        reg = S.Registry((m,))
+        names = [f.name for f in m.fields]
+
+        def handle(t: int, values: tuple[object, ...]) -> None:
+            d = {n: (v.split(b"\0", 1)[0] if isinstance(v, bytes) else v)
+                 for n, v in zip(names, values, strict=True)}
+            self._writer.add_message(cid, t, encode(reg, m, d), t,  # type: ignore[union-attr]
+                                     self._next_seq(cid))
+
+        return handle
+
+    # --- derived messages -----------------------------------------------------------------
+
+    def _log(self, t: int, level: int, text: str, name: str = "logger") -> None:
+        if self._writer is None:
+            return
+        data = encode(S.WRITE_REGISTRY, S.FOXGLOVE_LOG, {
+            "timestamp": {"seconds": t // 1_000_000_000, "nanos": t % 1_000_000_000},
+            "level": level, "message": text, "name": f"mcr.{name}"})
+        self._writer.add_message(self._log_cid, t, data, t, self._next_seq(self._log_cid))
+
+    def _pose(self, t: int, qw: float, qx: float, qy: float, qz: float,
+              n: float, e: float, d: float) -> None:
+        data = encode(S.WRITE_REGISTRY, S.POSE_IN_FRAME, {
+            "timestamp": {"seconds": t // 1_000_000_000, "nanos": t % 1_000_000_000},
+            "frame_id": S.POSE_FRAME,
+            "pose": {"position": {"x": n, "y": e, "z": d},
+                     "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
+        self._writer.add_message(self._pose_cid, t, data, t,  # type: ignore[union-attr]
+                                 self._next_seq(self._pose_cid))
+
+    def _write_params(self, t: int, items: list[tuple[str, float | int, bool]],
+                      snapshot: bool) -> None:
+        params = [{"name": n, "value": float(v), "integer": i} for n, v, i in items
+                  if not SECRET_PATTERN.search(n)]
+        data = encode(S.WRITE_REGISTRY, S.PARAMETER_SET,
+                      {"snapshot": snapshot, "parameters": params})
+        self._writer.add_message(self._params_cid, t, data, t,  # type: ignore[union-attr]
+                                 self._next_seq(self._params_cid))
+
+    def _on_param_change(self, name: str, value: float | int) -> None:
+        if self._writer is not None and self.status.state != LogState.CLOSED:
+            self._write_params(self._now, [(name, value, isinstance(value, int))], False)
+
+    def _write_status(self, t: int) -> None:
+        w = self._writer
+        assert w is not None
+        st = self.status
+        data = encode(S.WRITE_REGISTRY, S.LOGGER_STATUS, {
+            "state": int(st.state), "messages_written": w.stats.messages_written,
+            "messages_dropped": w.stats.messages_dropped, "bytes_written": w.stats.bytes_written,
+            "failures": st.failures, "reason": st.reason,
+            "ring_dropped": self._ring_dropped() if self._ring_dropped else 0})
+        w.add_message(self._status_cid, t, data, t, self._next_seq(self._status_cid))
+
+    # --- file layer and degraded mode -----------------------------------------------------
+
+    def _open(self, now_ns: int) -> bool:
+        w = self._writer
+        assert w is not None
+        try:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            w.start()
+        except FileExistsError:
+            # another writer took the name (two sessions, same boot): move on to the next
+            seq = next_sequence(self.log_dir, self._boot_ns)
+            w.path = str(self.log_dir / log_file_name(self._boot_ns, seq))
+            self.status.path = w.path
+            return self._open(now_ns)
+        except OSError as exc:
+            self._fail(now_ns, exc)
+            return False
+        return True
+
+    def _flush(self, now_ns: int) -> None:
+        w = self._writer
+        assert w is not None
+        st = self.status
+        self._write_status(now_ns)
+        if not w.is_open and not self._open(now_ns):
+            self._bound_backlog()
+            return
+        try:
+            w.flush()
+            if self._fsync:
+                w.sync()
+        except OSError as exc:
+            self._fail(now_ns, exc)
+            self._bound_backlog()
+            return
+        st.messages_written = w.stats.messages_written
+        st.bytes_written = w.stats.bytes_written
+        if st.state == LogState.FAILED:
+            st.state = LogState.OK
+            lost = w.stats.messages_dropped - st.messages_dropped
+            text = f"logging resumed ({lost} messages lost)"
+            st.messages_dropped = w.stats.messages_dropped
+            st.reason = ""
+            self._log(now_ns, 2, text)
+            self._notify(SEV_INFO, text)
+
+    def _bound_backlog(self) -> None:
+        w = self._writer
+        assert w is not None
+        if w.backlog_bytes > self._backlog_limit:
+            w.drop_backlog()
+
+    def _fail(self, now_ns: int, exc: OSError) -> None:
+        st = self.status
+        st.failures += 1
+        reason = _why(exc)
+        if st.state != LogState.FAILED:
+            st.state = LogState.FAILED
+            st.reason = reason
+            self._log(now_ns, 4, f"logging failed: {reason}; retrying")
+            self._notify(SEV_ERROR, f"Logging failed: {reason}")
+
+    def _notify(self, severity: int, text: str) -> None:
+        if self._statustext is not None:
+            try:
+                self._statustext(severity, text[:50])  # STATUSTEXT carries 50 characters
+            except Exception:  # noqa: BLE001 - a broken link must not stop logging
+                pass
+
+
+def _why(exc: OSError) -> str:
+    if exc.errno is not None and exc.errno in errno.errorcode:
+        return f"{os.strerror(exc.errno)} [{errno.errorcode[exc.errno]}]"
+    return str(exc)
