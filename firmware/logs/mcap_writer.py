@@ -124,6 +124,12 @@ class McapWriter:
         self._pending += rec
         return cid
 
+    def has_schema(self, schema_id: int) -> bool:
+        return schema_id in self._schemas
+
+    def has_channel(self, channel_id: int) -> bool:
+        return channel_id in self._channels
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         rec = fmt.metadata(name, data)
         self._metadata_pending.append((len(self._pending), len(rec), name))
