@@ -1,0 +1,277 @@
+"""Sensor calibration: boot gyro offset with stillness detection, six-position accelerometer
+offset/scale, magnetometer hard/soft-iron ellipsoid fit. Results are parameter values
+(:mod:`estimators.params` names) for :meth:`firmware.params.ParamTable.update`.
+
+The boot calibration runs in the loop (pure float, once per filter cycle). The two fits are
+offline procedures over a recording (numpy is fine there).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from firmware.errors import McrError
+from hal.frames import G
+
+
+class CalibrationError(McrError):
+    """A calibration recording is insufficient (missing poses, too few samples, degenerate)."""
+
+
+# --------------------------------------------------------------------------- stillness
+class StillnessDetector:
+    """Is the vehicle still? Fixed windows of ``window_s`` over per-cycle mean samples.
+
+    Still when, over a whole window, every gyro axis' standard deviation is below ``gyr_std``
+    (rad/s), every accelerometer axis' below ``acc_std`` (m/s^2), and the mean specific force is
+    within 5 % of 1 g. Any partial window already over the limits marks the vehicle moving at
+    once (so arming is refused while it is being carried), and restarts the window.
+    """
+
+    def __init__(self, window_s: float = 1.0, gyr_std: float = 0.02, acc_std: float = 0.15) -> None:
+        self.window_s = window_s
+        self.gyr_var = gyr_std * gyr_std
+        self.acc_var = acc_std * acc_std
+        self.still = False
+        self.moving = False
+        self.windows_still = 0
+        self.mean_gyro = (0.0, 0.0, 0.0)
+        self.mean_accel = (0.0, 0.0, 0.0)
+        self._s = [0.0] * 12  # sums of g, a (6) and of their squares (6)
+        self._n = 0
+        self._t = 0.0
+
+    def _restart(self) -> None:
+        s = self._s
+        for i in range(12):
+            s[i] = 0.0
+        self._n = 0
+        self._t = 0.0
+
+    def update(
+        self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float
+    ) -> bool:
+        """Feed one mean sample covering dt s. Returns True when a still window completed."""
+        s = self._s
+        s[0] += gx
+        s[1] += gy
+        s[2] += gz
+        s[3] += ax
+        s[4] += ay
+        s[5] += az
+        s[6] += gx * gx
+        s[7] += gy * gy
+        s[8] += gz * gz
+        s[9] += ax * ax
+        s[10] += ay * ay
+        s[11] += az * az
+        self._n += 1
+        self._t += dt
+        n = self._n
+        if n < 5:
+            return False
+        inv = 1.0 / n
+        vg = max(s[6] * inv - (s[0] * inv) ** 2, s[7] * inv - (s[1] * inv) ** 2,
+                 s[8] * inv - (s[2] * inv) ** 2)
+        va = max(s[9] * inv - (s[3] * inv) ** 2, s[10] * inv - (s[4] * inv) ** 2,
+                 s[11] * inv - (s[5] * inv) ** 2)
+        if vg > self.gyr_var or va > self.acc_var:
+            self.moving = True
+            self.still = False
+            self.windows_still = 0
+            self._restart()
+            return False
+        if self._t < self.window_s:
+            return False
+        mx, my, mz = s[3] * inv, s[4] * inv, s[5] * inv
+        fnorm = math.sqrt(mx * mx + my * my + mz * mz)
+        self.mean_gyro = (s[0] * inv, s[1] * inv, s[2] * inv)
+        self.mean_accel = (mx, my, mz)
+        self._restart()
+        if abs(fnorm - G) > 0.05 * G:
+            self.moving = True
+            self.still = False
+            self.windows_still = 0
+            return False
+        self.moving = False
+        self.still = True
+        self.windows_still += 1
+        return True
+
+
+class GyroBootCalibration:
+    """Gyro offset measured over the first still window after boot (rad/s, body FRD)."""
+
+    def __init__(self, detector: StillnessDetector) -> None:
+        self.detector = detector
+        self.done = False
+        self.bias = (0.0, 0.0, 0.0)
+
+    def update(
+        self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float
+    ) -> bool:
+        """Feed a per-cycle mean sample; True on the cycle the calibration completes."""
+        if self.detector.update(gx, gy, gz, ax, ay, az, dt) and not self.done:
+            self.bias = self.detector.mean_gyro
+            self.done = True
+            return True
+        return False
+
+    def params(self) -> dict[str, float]:
+        """The result as parameter values (CAL_GYRO_X/Y/Z)."""
+        if not self.done:
+            raise CalibrationError("gyro calibration not done: the vehicle was never still")
+        return {"CAL_GYRO_X": self.bias[0], "CAL_GYRO_Y": self.bias[1],
+                "CAL_GYRO_Z": self.bias[2]}
+
+
+# --------------------------------------------------------------------------- accelerometer
+POSE_NAMES = ("x-up", "x-down", "y-up", "y-down", "z-up", "z-down")
+"""Six-position poses, named by the body axis pointing up (sensor reads +g on it)."""
+
+
+def accel_pose(ax: float, ay: float, az: float) -> int:
+    """Index into :data:`POSE_NAMES` of a static mean specific force (m/s^2, FRD).
+
+    The axis pointing up reads +g (specific force is the reaction to gravity).
+    """
+    comps = (ax, ay, az)
+    k = max(range(3), key=lambda i: abs(comps[i]))
+    return 2 * k + (0 if comps[k] > 0.0 else 1)
+
+
+@dataclass(frozen=True, slots=True)
+class AccelCalibration:
+    """``a = scale * (raw - offset)`` per axis (m/s^2)."""
+
+    offset: tuple[float, float, float]
+    scale: tuple[float, float, float]
+    residual_rms: float  # m/s^2, of |a| - g over the poses
+
+    def params(self) -> dict[str, float]:
+        o, s = self.offset, self.scale
+        return {"CAL_ACC_OFF_X": o[0], "CAL_ACC_OFF_Y": o[1], "CAL_ACC_OFF_Z": o[2],
+                "CAL_ACC_SCL_X": s[0], "CAL_ACC_SCL_Y": s[1], "CAL_ACC_SCL_Z": s[2]}
+
+
+def fit_accel_six_position(
+    means: Sequence[tuple[float, float, float]], g: float = G, iterations: int = 20
+) -> AccelCalibration:
+    """Offset and scale from static mean samples covering the six poses (m/s^2, FRD).
+
+    Model ``|diag(s) (raw - o)| = g`` in every pose, solved by Gauss-Newton from the closed
+    form of the opposite-pose pairs (``o_i = (up_i + down_i) / 2``,
+    ``s_i = 2 g / (up_i - down_i)``). Extra poses (any orientation) are used in the fit.
+    Raises :class:`CalibrationError` naming the missing poses.
+    """
+    import numpy as np
+
+    if len(means) < 6:
+        raise CalibrationError(f"six-position calibration needs 6 poses, got {len(means)}")
+    found: dict[int, tuple[float, float, float]] = {}
+    for m in means:
+        if not all(math.isfinite(v) for v in m):
+            raise CalibrationError("six-position calibration: non-finite sample mean")
+        found.setdefault(accel_pose(*m), m)
+    missing = [POSE_NAMES[i] for i in range(6) if i not in found]
+    if missing:
+        raise CalibrationError("six-position calibration: missing poses " + ", ".join(missing))
+    o = np.array([(found[2 * k][k] + found[2 * k + 1][k]) / 2.0 for k in range(3)])
+    s = np.array([2.0 * g / (found[2 * k][k] - found[2 * k + 1][k]) for k in range(3)])
+    if np.any(s <= 0.0) or not np.all(np.isfinite(s)):
+        raise CalibrationError("six-position calibration: opposite poses do not differ in sign")
+    raw = np.asarray(means, dtype=float)
+    for _ in range(iterations):
+        c = s * (raw - o)  # calibrated, (n, 3)
+        nrm = np.linalg.norm(c, axis=1)
+        res = nrm - g
+        # d|c|/ds_i = c_i (raw_i - o_i) / |c|, d|c|/do_i = -c_i s_i / |c|
+        J = np.hstack([c * (raw - o) / nrm[:, None], -c * s / nrm[:, None]])
+        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
+        s = s + step[:3]
+        o = o + step[3:]
+        if np.max(np.abs(step)) < 1e-12:
+            break
+    res = np.linalg.norm(s * (raw - o), axis=1) - g
+    return AccelCalibration(
+        (float(o[0]), float(o[1]), float(o[2])),
+        (float(s[0]), float(s[1]), float(s[2])),
+        float(np.sqrt(np.mean(res * res))),
+    )
+
+
+# --------------------------------------------------------------------------- magnetometer
+@dataclass(frozen=True, slots=True)
+class MagCalibration:
+    """``m = W (raw - offset)``, W symmetric (soft iron), offset the hard iron (gauss)."""
+
+    offset: tuple[float, float, float]
+    soft_iron: tuple[tuple[float, float, float], ...]  # 3x3 symmetric, row-major
+    field_gauss: float  # |m| after calibration
+    residual_rms: float  # gauss, of |m| - field over the recording
+
+    def params(self) -> dict[str, float]:
+        o, w = self.offset, self.soft_iron
+        return {"CAL_MAG_OFF_X": o[0], "CAL_MAG_OFF_Y": o[1], "CAL_MAG_OFF_Z": o[2],
+                "CAL_MAG_SI_XX": w[0][0], "CAL_MAG_SI_YY": w[1][1], "CAL_MAG_SI_ZZ": w[2][2],
+                "CAL_MAG_SI_XY": w[0][1], "CAL_MAG_SI_XZ": w[0][2], "CAL_MAG_SI_YZ": w[1][2]}
+
+
+def fit_mag_ellipsoid(
+    samples: Sequence[tuple[float, float, float]], field_gauss: float | None = None
+) -> MagCalibration:
+    """Hard/soft-iron calibration from a rotation recording (raw field samples, gauss, FRD).
+
+    Algebraic least-squares fit of the general quadric
+    ``a x^2 + b y^2 + c z^2 + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z = 1``
+    (Li & Griffiths, "Least squares ellipsoid specific fitting", GMP 2004, eq. 1, without
+    their ellipsoid constraint, then checked for positive definiteness). With
+    ``M = [[a,h,g],[h,b,f],[g,f,c]]`` the centre is ``o = -M^-1 [p,q,r]`` and
+    ``(x-o)^T (M/k) (x-o) = 1`` with ``k = 1 + o^T M o``; ``W = F sqrt(M/k)`` maps the ellipsoid
+    onto the sphere of radius F (the given field strength, or the one that keeps the volume,
+    ``det(M/k)^(-1/6)``). Raises :class:`CalibrationError` if the recording does not
+    constrain an ellipsoid (too few samples, rotations about one axis only).
+    """
+    import numpy as np
+
+    x = np.asarray(samples, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] < 30:
+        raise CalibrationError("magnetometer fit needs at least 30 samples of (x, y, z)")
+    if not np.all(np.isfinite(x)):
+        raise CalibrationError("magnetometer fit: non-finite samples in the recording")
+    scale = float(np.max(np.abs(x))) or 1.0
+    xs = x / scale  # conditioning
+    X, Y, Z = xs[:, 0], xs[:, 1], xs[:, 2]
+    D = np.column_stack([X * X, Y * Y, Z * Z, 2 * Y * Z, 2 * X * Z, 2 * X * Y, 2 * X, 2 * Y, 2 * Z])
+    sv = np.linalg.svd(D, compute_uv=False)
+    if sv[-1] < 1e-6 * sv[0]:
+        raise CalibrationError(
+            "magnetometer fit: rotation recording too narrow (rotate about all three axes)"
+        )
+    v, *_ = np.linalg.lstsq(D, np.ones(len(xs)), rcond=None)
+    a, b, c, f, g, h, p, q, r = v
+    M = np.array([[a, h, g], [h, b, f], [g, f, c]])
+    try:
+        o = -np.linalg.solve(M, np.array([p, q, r]))
+    except np.linalg.LinAlgError:
+        raise CalibrationError("magnetometer fit: degenerate quadric") from None
+    k = 1.0 + o @ M @ o
+    E = M / k
+    evals, evecs = np.linalg.eigh(E)
+    if np.any(evals <= 0.0):
+        raise CalibrationError("magnetometer fit: samples do not lie on an ellipsoid")
+    sqrtE = evecs @ np.diag(np.sqrt(evals)) @ evecs.T  # in scaled units: |sqrtE (x-o)| = 1
+    o_g = o * scale
+    radius = float(np.prod(evals) ** (-1.0 / 6.0)) * scale
+    F = field_gauss if field_gauss is not None else radius
+    W = sqrtE * (F / scale)
+    cal = (x - o_g) @ W.T
+    res = np.linalg.norm(cal, axis=1) - F
+    return MagCalibration(
+        (float(o_g[0]), float(o_g[1]), float(o_g[2])),
+        tuple(tuple(float(W[i, j]) for j in range(3)) for i in range(3)),
+        float(F),
+        float(np.sqrt(np.mean(res * res))),
+    )

@@ -1,0 +1,496 @@
+"""The estimator the flight loop calls: attitude MEKF + vertical + horizontal filters,
+boot calibration, input checks and health, behind one facade.
+
+Call pattern (firmware/loop.py): ``update_imu`` for every IMU sample, ``update_mag`` /
+``update_baro`` / ``update_position`` whenever a sample arrives (they only validate, calibrate
+and queue; fusion happens on IMU ticks), and ``output(state)`` to fill the preallocated
+:class:`firmware.state.EstimatorState`.
+
+Scheduling. The gyro is integrated on every IMU sample; the filter cycle (covariance
+prediction and fusions) runs every EKF_DIV samples and its stages are spread over the
+consecutive IMU ticks of the cycle so that no single tick carries all of it::
+
+    phase 0: attitude covariance prediction + gravity fusion (+ stillness / boot gyro cal)
+    phase 1: magnetometer heading fusion (newest queued sample)
+    phase 2: vertical prediction + baro fusion
+    phase 3: horizontal prediction, state buffer, position-fix fusion (latency compensated)
+    phase 4: health checks
+
+(with EKF_DIV < 5 the later phases share the last tick).
+
+Bad input. A sample with a NaN, an infinity or a value at/over the saturation limit
+(IMU_GYR_SAT, IMU_ACC_SAT; 48 G for the field; 30-120 kPa for the pressure) is rejected and
+counted in :attr:`Estimator.rejected`, never propagated. An IMU sample whose timestamp does
+not advance is rejected; otherwise dt comes from the timestamps and is clamped to
+[EKF_DT_MIN, EKF_DT_MAX] (PX4 rate control's ``constrain``), a clamp counted in
+``dt_clamped``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from estimators.attitude_mekf import AttitudeMekf
+from estimators.calibration import GyroBootCalibration, StillnessDetector
+from estimators.health import EstimatorFlags, HealthMonitor
+from estimators.horizontal import HorizontalKf
+from estimators.params import defaults
+from estimators.vertical_kf import VerticalKf, baro_altitude
+from firmware.state import EstimatorState
+from hal.frames import G
+from hal.types import BaroSample, ImuSample, MagSample, PositionSample
+
+_MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
+_P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
+
+
+class RejectCounters:
+    """Counts of rejected samples by source and reason (read by telemetry/tests)."""
+
+    __slots__ = ("imu_nonfinite", "imu_time", "mag", "baro", "position", "dt_clamped")
+
+    def __init__(self) -> None:
+        self.imu_nonfinite = 0  # NaN, inf or saturated
+        self.imu_time = 0  # timestamp not advancing
+        self.mag = 0
+        self.baro = 0
+        self.position = 0
+        self.dt_clamped = 0
+
+
+class Estimator:
+    """Facade over the estimators. ``params``: a :class:`firmware.params.ParamTable`, a mapping
+    of parameter values, or None (defaults of :mod:`estimators.params`); names missing from it
+    take their defaults. ``vehicle`` (firmware.airframe vehicle or None) supplies gravity.
+    """
+
+    def __init__(self, params: Any = None, vehicle: Any = None) -> None:
+        self.vehicle = vehicle
+        self._params_src = params
+        self.g = G
+        if vehicle is not None:
+            env = getattr(vehicle, "environment", None)
+            if env is not None and getattr(env, "gravity_m_s2", None):
+                self.g = float(env.gravity_m_s2)
+        self.rejected = RejectCounters()
+        self._load_params()
+        self.reset()
+
+    # ----------------------------------------------------------------- parameters
+    def _param(self, name: str) -> float:
+        src = self._params_src
+        if src is not None:
+            try:
+                if name in src:
+                    return float(src[name])
+            except TypeError:
+                pass
+        return float(self._defaults[name])
+
+    def _load_params(self) -> None:
+        self._defaults = defaults()
+        p = self._param
+        self.div = max(1, int(p("EKF_DIV")))
+        self.dt_min = p("EKF_DT_MIN")
+        self.dt_max = p("EKF_DT_MAX")
+        self.gyr_sat = p("IMU_GYR_SAT")
+        self.acc_sat = p("IMU_ACC_SAT")
+        self.gyr_off = (p("CAL_GYRO_X"), p("CAL_GYRO_Y"), p("CAL_GYRO_Z"))
+        self.acc_off = (p("CAL_ACC_OFF_X"), p("CAL_ACC_OFF_Y"), p("CAL_ACC_OFF_Z"))
+        self.acc_scl = (p("CAL_ACC_SCL_X"), p("CAL_ACC_SCL_Y"), p("CAL_ACC_SCL_Z"))
+        self.mag_off = (p("CAL_MAG_OFF_X"), p("CAL_MAG_OFF_Y"), p("CAL_MAG_OFF_Z"))
+        xx, yy, zz = p("CAL_MAG_SI_XX"), p("CAL_MAG_SI_YY"), p("CAL_MAG_SI_ZZ")
+        xy, xz, yz = p("CAL_MAG_SI_XY"), p("CAL_MAG_SI_XZ"), p("CAL_MAG_SI_YZ")
+        self.mag_w = (xx, xy, xz, xy, yy, yz, xz, yz, zz)
+        self.mag_field = p("EKF_MAG_FIELD")
+        self.mag_ftol = p("EKF_MAG_FTOL")
+        self.init_time = p("EKF_INIT_TIME")
+        self.mag_wait = p("EKF_MAG_WAIT")
+        self.bias_init_std = p("EKF_GYR_BINIT")
+        self.boot_cal = int(p("CAL_GYRO_BOOT")) != 0
+        self.baro_p0 = p("BARO_P0")
+        self.pos_noise_min = p("POS_NOISE_MIN")
+        last = self.div - 1
+        self._ph_mag, self._ph_vert = min(1, last), min(2, last)
+        self._ph_hor, self._ph_health = min(3, last), min(4, last)
+        self._p = p
+
+    def reset(self) -> None:
+        """Forget everything but the parameters (a re-initialisation from the next samples)."""
+        p = self._p
+        self.att = AttitudeMekf(
+            p("EKF_GYR_NOISE"), p("EKF_GYR_BWALK"), p("EKF_ACC_NOISE"), p("EKF_ACC_ADAPT"),
+            p("EKF_ACC_GATE"), p("EKF_MAG_NOISE"), p("EKF_MAG_GATE"), p("EKF_MAG_DECL"),
+        )
+        self.att.acc_gate = p("EKF_ACC_GATE") * self.g
+        self.vert = VerticalKf(
+            p("VKF_ACC_NOISE"), p("VKF_ABIAS_WALK"), p("VKF_BBIAS_WALK"), p("BARO_NOISE"),
+            p("BARO_GATE"), p("POS_GATE"),
+        )
+        self.horiz = HorizontalKf(p("HKF_ACC_NOISE"), p("POS_GATE"), 64, p("POS_DELAY_MAX"))
+        self.still = StillnessDetector(
+            p("CAL_STILL_TIME"), p("CAL_STILL_GYR"), p("CAL_STILL_ACC")
+        )
+        self.gyro_cal = GyroBootCalibration(self.still)
+        self.health = HealthMonitor(
+            p("HLT_FAIL_TIME"), p("HLT_RECOV_TIME"), p("HLT_TILT_STD"),
+            p("HLT_IMU_TIMEOUT"), p("POS_TIMEOUT"),
+        )
+        self.armed = False
+        self._last_imu_ns = -1
+        self._t_ns = 0  # time of the newest accepted IMU sample
+        self._count = 0
+        self._imu_rejected_cycle = False
+        # initialisation accumulators
+        self._init_sum = [0.0, 0.0, 0.0]
+        self._init_n = 0
+        self._init_t = 0.0
+        # queued samples (newest wins)
+        self._mag_pending = False
+        self._mag = (0.0, 0.0, 0.0)
+        self._mag_seen = False
+        self._mag_ns = 0
+        self._mag_bad_cycle = False
+        self._baro_pending = False
+        self._baro_alt = 0.0
+        self._baro_seen = False
+        self._baro_ns = 0
+        self._p0 = self.baro_p0
+        self._pos_pending = False
+        self._pos = (0, 0.0, 0.0, 0.0, 0.0)
+        self._pos_ns = 0
+        self._pos_bad_cycle = False
+        self._vert_aligned_to_fix = False
+        # per-consumer marks into the attitude filter's cumulative integrals
+        self._v_mark_t = self._v_mark_vd = 0.0
+        self._h_mark_t = self._h_mark_vn = self._h_mark_ve = 0.0
+        self._s_mark_t = 0.0
+        self._s_mark = [0.0] * 6
+        self._health_t = 0.0
+        self._flags = _F_NOT_INIT
+
+    def set_armed(self, armed: bool) -> None:
+        """The loop tells the estimator when motors are armed (stillness checks stop)."""
+        self.armed = armed
+
+    # ----------------------------------------------------------------- samples
+    def update_imu(self, s: ImuSample) -> bool:
+        """Accept one IMU sample. False if it was rejected (and counted)."""
+        gx, gy, gz = s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s
+        ax, ay, az = s.accel_x_m_s2, s.accel_y_m_s2, s.accel_z_m_s2
+        gs, as_ = self.gyr_sat, self.acc_sat
+        # abs(nan) < x is False and abs(inf) < x is False: one comparison per value.
+        if not (abs(gx) < gs and abs(gy) < gs and abs(gz) < gs
+                and abs(ax) < as_ and abs(ay) < as_ and abs(az) < as_):
+            self.rejected.imu_nonfinite += 1
+            self._imu_rejected_cycle = True
+            return False
+        t = s.timestamp_ns
+        last = self._last_imu_ns
+        if last >= 0 and t <= last:
+            self.rejected.imu_time += 1
+            self._imu_rejected_cycle = True
+            return False
+        self._last_imu_ns = t
+        self._t_ns = t
+        o = self.gyr_off
+        gx -= o[0]
+        gy -= o[1]
+        gz -= o[2]
+        o, k = self.acc_off, self.acc_scl
+        ax = (ax - o[0]) * k[0]
+        ay = (ay - o[1]) * k[1]
+        az = (az - o[2]) * k[2]
+        if last < 0:
+            self._init_accumulate(ax, ay, az, 0.0)
+            return True
+        dt = (t - last) * 1e-9
+        if dt > self.dt_max:
+            dt = self.dt_max
+            self.rejected.dt_clamped += 1
+        elif dt < self.dt_min:
+            dt = self.dt_min
+            self.rejected.dt_clamped += 1
+        att = self.att
+        if not att.initialised:
+            self._init_accumulate(ax, ay, az, dt)
+            return True
+        att.propagate(gx, gy, gz, ax, ay, az, dt)
+        c = self._count + 1
+        self._count = c
+        phase = c % self.div
+        if phase == 0:
+            att.predict_covariance()
+            att.fuse_gravity()
+            if not self.armed:
+                self._stillness()
+        if phase == self._ph_mag:
+            self._mag_step()
+        if phase == self._ph_vert:
+            self._vertical_step()
+        if phase == self._ph_hor:
+            self._horizontal_step()
+        if phase == self._ph_health:
+            self._health_step()
+        return True
+
+    def update_mag(self, s: MagSample) -> bool:
+        """Queue a field sample (gauss, FRD) after hard/soft-iron correction."""
+        x, y, z = s.x_gauss, s.y_gauss, s.z_gauss
+        if not (abs(x) < _MAG_SAT and abs(y) < _MAG_SAT and abs(z) < _MAG_SAT):
+            self.rejected.mag += 1
+            return False
+        o, w = self.mag_off, self.mag_w
+        x -= o[0]
+        y -= o[1]
+        z -= o[2]
+        mx = w[0] * x + w[1] * y + w[2] * z
+        my = w[3] * x + w[4] * y + w[5] * z
+        mz = w[6] * x + w[7] * y + w[8] * z
+        self._mag = (mx, my, mz)
+        self._mag_pending = True
+        self._mag_seen = True
+        self._mag_ns = s.timestamp_ns
+        return True
+
+    def update_baro(self, s: BaroSample) -> bool:
+        """Queue a static pressure sample (Pa) as an ISA altitude above the reference."""
+        p = s.pressure_pa
+        if not (_P_MIN < p < _P_MAX):
+            self.rejected.baro += 1
+            return False
+        if self._p0 <= 0.0:
+            self._p0 = p  # first sample is the reference (altitude 0 at boot)
+        self._baro_alt = baro_altitude(p, self._p0)
+        self._baro_pending = True
+        self._baro_seen = True
+        self._baro_ns = s.timestamp_ns
+        return True
+
+    def update_position(self, s: PositionSample) -> bool:
+        """Queue a position fix (NED m) valid at ``timestamp_ns``."""
+        n, e, d, std = s.north_m, s.east_m, s.down_m, s.std_m
+        if not (abs(n) < 1e6 and abs(e) < 1e6 and abs(d) < 1e5 and 0.0 <= std < 1e4):
+            self.rejected.position += 1
+            return False
+        if s.received_ns < s.timestamp_ns:
+            self.rejected.position += 1
+            return False
+        if std < self.pos_noise_min:
+            std = self.pos_noise_min
+        self._pos = (s.timestamp_ns, n, e, d, std)
+        self._pos_pending = True
+        self._pos_ns = s.received_ns
+        return True
+
+    # ----------------------------------------------------------------- stages
+    def _init_accumulate(self, ax: float, ay: float, az: float, dt: float) -> None:
+        si = self._init_sum
+        si[0] += ax
+        si[1] += ay
+        si[2] += az
+        self._init_n += 1
+        self._init_t += dt
+        if self._init_t < self.init_time:
+            return
+        if not self._mag_seen and self._init_t < self.init_time + self.mag_wait:
+            return
+        n = self._init_n
+        mag = self._mag if self._mag_seen else None
+        self.att.initialise(si[0] / n, si[1] / n, si[2] / n, mag, (0.0, 0.0, 0.0),
+                            self.bias_init_std)
+        self._mag_pending = False
+        a = self.att
+        self._v_mark_t = self._h_mark_t = self._s_mark_t = a.cum_t
+
+    def _stillness(self) -> None:
+        a = self.att
+        T = a.cum_t - self._s_mark_t
+        if T <= 0.0:
+            return
+        m = self._s_mark
+        inv = 1.0 / T
+        gx, gy, gz = (a.cum_gx - m[0]) * inv, (a.cum_gy - m[1]) * inv, (a.cum_gz - m[2]) * inv
+        fn, fe, fd = (a.cum_vn - m[3]) * inv, (a.cum_ve - m[4]) * inv, (a.cum_vd - m[5]) * inv
+        m[0], m[1], m[2], m[3], m[4], m[5] = a.cum_gx, a.cum_gy, a.cum_gz, a.cum_vn, a.cum_ve, \
+            a.cum_vd
+        self._s_mark_t = a.cum_t
+        # NED specific force is used: same stillness verdict, and no extra rotation per sample.
+        done = self.gyro_cal.update(gx, gy, gz, fn, fe, fd - self.g, T)
+        if done and self.boot_cal:
+            b = self.gyro_cal.bias
+            a.bx, a.by, a.bz = b
+            # measured over >= CAL_STILL_TIME: std ~ noise/sqrt(n), a floor of 1e-3 rad/s
+            C = a.C
+            for i in range(9):
+                C[i] = 0.0
+            C[0] = C[4] = C[8] = 1.0e-3 * 1.0e-3
+            B = a.B
+            for i in range(9):
+                B[i] = 0.0
+
+    def _mag_step(self) -> None:
+        if not self._mag_pending:
+            return
+        self._mag_pending = False
+        mx, my, mz = self._mag
+        f = self.mag_field
+        if f > 0.0:
+            n = math.sqrt(mx * mx + my * my + mz * mz)
+            if abs(n - f) > self.mag_ftol * f:
+                self._mag_bad_cycle = True
+                self.att.heading_rejected += 1
+                return
+        if not self.att.fuse_heading(mx, my, mz):
+            self._mag_bad_cycle = True
+
+    def _vertical_step(self) -> None:
+        a = self.att
+        T = a.cum_t - self._v_mark_t
+        ad = (a.cum_vd - self._v_mark_vd) / T if T > 0.0 else 0.0
+        self._v_mark_t, self._v_mark_vd = a.cum_t, a.cum_vd
+        v = self.vert
+        v.predict(ad, T)
+        if self._baro_pending:
+            self._baro_pending = False
+            v.fuse_baro(self._baro_alt)
+
+    def _horizontal_step(self) -> None:
+        a = self.att
+        T = a.cum_t - self._h_mark_t
+        if T > 0.0:
+            inv = 1.0 / T
+            an = (a.cum_vn - self._h_mark_vn) * inv
+            ae = (a.cum_ve - self._h_mark_ve) * inv
+        else:
+            an = ae = 0.0
+        self._h_mark_t, self._h_mark_vn, self._h_mark_ve = a.cum_t, a.cum_vn, a.cum_ve
+        h = self.horiz
+        v = self.vert
+        h.predict(an, ae, T)
+        h.record(self._t_ns, v.x[0], v.x[1])
+        if self._pos_pending:
+            self._pos_pending = False
+            t_valid, n, e, d, std = self._pos
+            was_aligned = h.aligned
+            ratio = h.fuse_position(t_valid, n, e, std)
+            if ratio > 1.0:
+                self._pos_bad_cycle = True
+                return
+            if not was_aligned or not self._vert_aligned_to_fix:
+                # Align the altitude to the fix; the baro bias takes up the difference.
+                x = v.x
+                baro_alt = -x[0] + x[3]
+                v.reset(d, std, baro_alt + d, 0.3)
+                self._vert_aligned_to_fix = True
+            elif v.fuse_down(d, std, h.d_at_fix) > 1.0:
+                self._pos_bad_cycle = True
+
+    def _health_step(self) -> None:
+        a = self.att
+        T = a.cum_t - self._health_t
+        self._health_t = a.cum_t
+        t = self._t_ns
+        newest = max(t, self._mag_ns, self._baro_ns, self._pos_ns)
+        hm = self.health
+        hm.update(
+            T,
+            (newest - t) * 1e-9,
+            a.tilt_variance(),
+            a.gravity_ratio > 1.0,
+            self._mag_seen,
+            (t - self._mag_ns) * 1e-9,
+            self._mag_bad_cycle,
+            self._baro_seen,
+            (t - self._baro_ns) * 1e-9,
+            self.vert.baro_ratio > 1.0,
+            self.horiz.aligned,
+            (t - self._pos_ns) * 1e-9,
+            self._pos_bad_cycle,
+        )
+        flags = hm.flags
+        if self._imu_rejected_cycle:
+            flags |= _F_IMU_REJ
+        if self._mag_bad_cycle:
+            flags |= _F_MAG_REJ
+        if self.vert.baro_ratio > 1.0:
+            flags |= _F_BARO
+        if self._pos_bad_cycle:
+            flags |= _F_POS_REJ
+        if not self.gyro_cal.done and self.boot_cal:
+            flags |= _F_GYRO_CAL
+        if self.still.moving:
+            flags |= _F_MOVING
+        self._flags = flags
+        self._imu_rejected_cycle = self._mag_bad_cycle = self._pos_bad_cycle = False
+
+    # ----------------------------------------------------------------- outputs
+    def output(self, state: EstimatorState) -> None:
+        """Fill the preallocated state (NED, FRD, body->NED quaternion; see firmware/state)."""
+        a = self.att
+        state.timestamp_ns = self._t_ns
+        if not a.initialised:
+            state.flags = _F_NOT_INIT
+            state.attitude_valid = state.altitude_valid = state.position_valid = False
+            return
+        w, x, y, z = a.qw, a.qx, a.qy, a.qz
+        state.q_w, state.q_x, state.q_y, state.q_z = w, x, y, z
+        state.roll_rad = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        sp = 2.0 * (w * y - z * x)
+        state.pitch_rad = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
+        state.yaw_rad = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        state.rate_x_rad_s, state.rate_y_rad_s, state.rate_z_rad_s = a.wx, a.wy, a.wz
+        h, v = self.horiz, self.vert
+        state.pos_n_m, state.pos_e_m, state.pos_d_m = h.pn, h.pe, v.x[0]
+        state.vel_n_m_s, state.vel_e_m_s, state.vel_d_m_s = h.vn, h.ve, v.x[1]
+        state.accel_n_m_s2, state.accel_e_m_s2 = a.an, a.ae
+        state.accel_d_m_s2 = a.ad - v.x[2]
+        hm = self.health
+        state.flags = self._flags
+        state.attitude_valid = not hm.attitude.bad
+        state.altitude_valid = self._baro_seen and not hm.altitude.bad
+        state.position_valid = h.aligned and not hm.position.bad
+
+    # ----------------------------------------------------------------- arming, calibration
+    def arming_refusal(self) -> str | None:
+        """Why arming must be refused now, or None. The loop's arming check calls this."""
+        if not self.att.initialised:
+            return "estimator not initialised"
+        if self.still.moving:
+            return "vehicle is being moved"
+        if self.boot_cal and not self.gyro_cal.done:
+            return "gyro calibration pending: keep the vehicle still"
+        if self.health.attitude.bad:
+            return "attitude estimate bad"
+        return None
+
+    def calibration_params(self) -> dict[str, float]:
+        """Boot gyro offset as parameter values (CAL_GYRO_*), in the parameter's convention
+        (offset subtracted from the raw gyro: configured offset + measured residual)."""
+        res = self.gyro_cal.params()
+        o = self.gyr_off
+        return {"CAL_GYRO_X": o[0] + res["CAL_GYRO_X"], "CAL_GYRO_Y": o[1] + res["CAL_GYRO_Y"],
+                "CAL_GYRO_Z": o[2] + res["CAL_GYRO_Z"]}
+
+    @property
+    def flags(self) -> EstimatorFlags:
+        return EstimatorFlags(self._flags)
+
+    def state_summary(self) -> Mapping[str, float]:
+        """A few internals for logs and tests (allocates; not for the tick)."""
+        a = self.att
+        return {"gyro_bias_x": a.bx, "gyro_bias_y": a.by, "gyro_bias_z": a.bz,
+                "accel_bias_d": self.vert.x[2], "baro_bias": self.vert.x[3],
+                "tilt_std": math.sqrt(max(a.tilt_variance(), 0.0)),
+                "yaw_std": math.sqrt(max(a.yaw_variance(), 0.0))}
+
+
+_F_IMU_REJ = int(EstimatorFlags.IMU_REJECTED)
+_F_MAG_REJ = int(EstimatorFlags.MAG_REJECTED)
+_F_BARO = int(EstimatorFlags.BARO_CLIPPED)
+_F_POS_REJ = int(EstimatorFlags.POS_REJECTED)
+_F_GYRO_CAL = int(EstimatorFlags.GYRO_CAL_PENDING)
+_F_MOVING = int(EstimatorFlags.MOVING)
+_F_NOT_INIT = int(EstimatorFlags.NOT_INITIALISED)

@@ -1,0 +1,194 @@
+"""Horizontal position/velocity filter with latency-compensated position fixes.
+
+State per axis (north, east): ``[p, v]`` (m, m/s, NED), driven by the NED kinematic
+acceleration from the attitude filter. Both axes have the same process noise and the fix has
+one std for both, so they share one 2x2 covariance (``p00, p01, p11``): the gains are equal.
+
+Latency compensation (delayed-measurement update)
+-------------------------------------------------
+A fix carries ``timestamp_ns`` (time of validity) and arrives later (``received_ns``). Each
+filter cycle writes the state and covariance into a preallocated ring (the state buffer). A
+fix is compared with the buffered state at its time of validity (the newest entry not after
+it, advanced to that instant with its own velocity), the Kalman gain is formed from the
+buffered covariance, and the correction is carried to the present through the transition
+``Phi(D) = [[1, D], [0, 1]]`` (D = now - validity). For a linear system with no other update
+in between this is exact: ``x_now+ = x_now + Phi K nu`` and
+``P_now+ = P_now - Phi K H P_m Phi^T`` (Larsen, Andersen, Ravn & Poulsen, "Incorporation of
+time delayed measurements in a discrete-time Kalman filter", CDC 1998, sec. 3). The entries
+newer than the validity time receive the same correction, so a later fix is compared with
+corrected history.
+
+The buffer also keeps the vertical filter's down position so that the fix's down component
+is compared with the altitude estimate of the same instant.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class HorizontalKf:
+    """North/east position and velocity; see the module docstring."""
+
+    def __init__(
+        self,
+        acc_noise: float = 0.5,
+        gate_sd: float = 5.0,
+        buffer_len: int = 64,
+        max_delay_s: float = 0.5,
+    ) -> None:
+        self.sa2 = acc_noise * acc_noise
+        self.gate2 = gate_sd * gate_sd
+        self.max_delay_ns = int(max_delay_s * 1e9)
+        self.pn = self.vn = self.pe = self.ve = 0.0
+        self.p00, self.p01, self.p11 = 1.0e4, 0.0, 1.0
+        self.aligned = False
+        n = buffer_len
+        self._n = n
+        self._t = [0] * n
+        self._pn = [0.0] * n
+        self._vn = [0.0] * n
+        self._pe = [0.0] * n
+        self._ve = [0.0] * n
+        self._d = [0.0] * n
+        self._vd = [0.0] * n
+        self._c00 = [0.0] * n
+        self._c01 = [0.0] * n
+        self._c11 = [0.0] * n
+        self._head = -1
+        self._count = 0
+        self.now_ns = 0
+        self.ratio = 0.0
+        self.rejected = 0
+        self.too_old = 0
+        # Down position/velocity at the last fix's validity time (for the vertical filter).
+        self.d_at_fix = 0.0
+
+    def predict(self, a_n: float, a_e: float, T: float) -> None:
+        """Propagate over T s with the mean NED kinematic acceleration (m/s^2)."""
+        if T <= 0.0:
+            return
+        h = 0.5 * T * T
+        self.pn += self.vn * T + a_n * h
+        self.vn += a_n * T
+        self.pe += self.ve * T + a_e * h
+        self.ve += a_e * T
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        q = self.sa2
+        p00 = p00 + 2.0 * T * p01 + T * T * p11 + q * T * T * T / 3.0
+        p01 = p01 + T * p11 + q * h
+        p11 = p11 + q * T
+        if p00 > 1.0e8:  # dead-reckoning for a long time: keep the numbers finite
+            p00, p01, p11 = 1.0e8, 0.0, min(p11, 1.0e4)
+        self.p00, self.p01, self.p11 = p00, p01, p11
+
+    def record(self, t_ns: int, down_m: float, vel_down_m_s: float) -> None:
+        """Store the present state (and the vertical d, v) at time t_ns in the ring."""
+        i = self._head + 1
+        if i == self._n:
+            i = 0
+        self._head = i
+        if self._count < self._n:
+            self._count += 1
+        self._t[i] = t_ns
+        self._pn[i], self._vn[i] = self.pn, self.vn
+        self._pe[i], self._ve[i] = self.pe, self.ve
+        self._d[i], self._vd[i] = down_m, vel_down_m_s
+        self._c00[i], self._c01[i], self._c11[i] = self.p00, self.p01, self.p11
+        self.now_ns = t_ns
+
+    def _find(self, t_ns: int) -> int:
+        """Index of the newest entry not after t_ns, -1 if none is old enough."""
+        i = self._head
+        t = self._t
+        for _ in range(self._count):
+            if t[i] <= t_ns:
+                return i
+            i -= 1
+            if i < 0:
+                i = self._n - 1
+        return -1
+
+    def fuse_position(self, t_valid_ns: int, north_m: float, east_m: float, std_m: float) -> float:
+        """Fuse a north/east fix valid at t_valid_ns. Returns the test ratio (> 1: rejected).
+
+        The first fix (or one after a long gap, when the position std exceeds 100 m) aligns
+        the filter to the fix instead of being gated.
+        """
+        r = std_m * std_m
+        if not self.aligned or self.p00 > 1.0e4:
+            self.pn, self.pe = north_m, east_m
+            if not self.aligned:
+                self.vn = self.ve = 0.0
+            self.p00, self.p01, self.p11 = r, 0.0, self.p11 if self.aligned else 1.0
+            self.aligned = True
+            if self._count:
+                self.d_at_fix = self._d[self._head]
+            self._count = 0  # history before the alignment is meaningless now
+            self.ratio = 0.0
+            return 0.0
+        if self.now_ns - t_valid_ns > self.max_delay_ns:
+            self.too_old += 1
+            return math.inf
+        i = self._find(t_valid_ns)
+        if i < 0:
+            self.too_old += 1
+            return math.inf
+        dt_s = (t_valid_ns - self._t[i]) * 1e-9
+        pn_m = self._pn[i] + self._vn[i] * dt_s
+        pe_m = self._pe[i] + self._ve[i] * dt_s
+        self.d_at_fix = self._d[i] + self._vd[i] * dt_s
+        c00, c01 = self._c00[i], self._c01[i]
+        S = c00 + r
+        inn_n = north_m - pn_m
+        inn_e = east_m - pe_m
+        ratio = (inn_n * inn_n + inn_e * inn_e) / (2.0 * self.gate2 * S)
+        self.ratio = ratio
+        if ratio > 1.0:
+            self.rejected += 1
+            return ratio
+        k0, k1 = c00 / S, c01 / S
+        # Correct the entries from the validity time on, and the present state.
+        j = i
+        t_list = self._t
+        for _ in range(self._count):
+            D = (t_list[j] - t_valid_ns) * 1e-9
+            if D < 0.0:
+                break
+            kp = k0 + D * k1
+            self._pn[j] += kp * inn_n
+            self._vn[j] += k1 * inn_n
+            self._pe[j] += kp * inn_e
+            self._ve[j] += k1 * inn_e
+            u0, u1 = c00 + D * c01, c01
+            self._c00[j] -= u0 * u0 / S
+            self._c01[j] -= u0 * u1 / S
+            self._c11[j] -= u1 * u1 / S
+            j += 1
+            if j == self._n:
+                j = 0
+            if j == (self._head + 1) % self._n:
+                break
+        D = (self.now_ns - t_valid_ns) * 1e-9
+        if D < 0.0:
+            D = 0.0
+        kp = k0 + D * k1
+        self.pn += kp * inn_n
+        self.vn += k1 * inn_n
+        self.pe += kp * inn_e
+        self.ve += k1 * inn_e
+        u0 = c00 + D * c01
+        self.p00 -= u0 * u0 / S
+        self.p01 -= u0 * c01 / S
+        self.p11 -= c01 * c01 / S
+        # Guard against round-off making the covariance indefinite.
+        if self.p00 < 1e-12:
+            self.p00 = 1e-12
+        if self.p11 < 1e-12:
+            self.p11 = 1e-12
+        lim = math.sqrt(self.p00 * self.p11)
+        if self.p01 > lim:
+            self.p01 = lim
+        elif self.p01 < -lim:
+            self.p01 = -lim
+        return ratio

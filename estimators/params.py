@@ -1,0 +1,105 @@
+"""Parameters of the estimators (attitude MEKF, vertical and horizontal filters, calibration,
+health). The lead's :mod:`firmware.param_defs` includes :data:`PARAMS`.
+
+Default noise figures and their sources:
+
+* Gyro white noise: MPU-9250 product specification rev 1.1 table 1, 0.01 dps/sqrt(Hz)
+  = 1.75e-4 rad/s/sqrt(Hz). The filter uses a larger figure (EKF_GYR_NOISE = 5e-3 rad/s/sqrt(Hz))
+  because on the airframe the rotor vibration (100-300 Hz, aliased at 500 Hz sampling),
+  quantisation (1/65.5 dps) and scale-factor error dominate the white-noise floor; PX4 EKF2 uses
+  1.5e-2 rad/s (EKF2_GYR_NOISE) for the same reason.
+* Gyro bias random walk: the datasheet gives none; 1e-4 rad/s^2/sqrt(Hz) covers the
+  temperature drift of a MEMS gyro warming up (a few dps over minutes); PX4 uses 1e-3.
+* Accelerometer as a gravity reference: the white noise (300 ug/sqrt(Hz)) is negligible
+  against the vehicle's own accelerations; EKF_ACC_NOISE is the RMS non-gravitational
+  specific force the filter tolerates as noise (0.35 m/s^2, PX4 EKF2_GRAV_NOISE default 1.0
+  for a larger, faster vehicle). Larger deviations are down-weighted (EKF_ACC_ADAPT) and
+  beyond EKF_ACC_GATE of 1 g ignored.
+* Magnetometer: AK8963 datasheet 0.15 uT/LSB, noise ~0.4 uT = 0.004 G; EKF_MAG_NOISE adds
+  calibration residual and motor-current disturbance (0.01 G).
+* Barometer: MS5611-01BA03 at OSR 4096, 0.012 mbar RMS = 1.2 Pa = 0.10 m; prop-wash and
+  turbulence near hover add ~0.3 m (BARO_NOISE default 0.4 m).
+"""
+
+from __future__ import annotations
+
+from firmware.params import ParamDef, ParamFlag
+
+_P = ParamFlag.PERSISTENT
+
+
+def _f(name: str, default: float, lo: float, hi: float, unit: str, desc: str) -> ParamDef:
+    return ParamDef(name, float, default, lo, hi, unit, desc, _P)
+
+
+def _i(name: str, default: int, lo: int, hi: int, unit: str, desc: str) -> ParamDef:
+    return ParamDef(name, int, default, lo, hi, unit, desc, _P)
+
+
+PARAMS: tuple[ParamDef, ...] = (
+    # --- attitude MEKF ---
+    _f("EKF_GYR_NOISE", 5.0e-3, 1.0e-5, 1.0, "rad/s/rtHz", "gyro rate noise density"),
+    _f("EKF_GYR_BWALK", 1.0e-4, 1.0e-7, 1.0e-1, "rad/s2/rtHz", "gyro bias random walk"),
+    _f("EKF_GYR_BINIT", 0.02, 1.0e-4, 0.5, "rad/s", "initial gyro bias std (no boot cal)"),
+    _f("EKF_ACC_NOISE", 0.35, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
+    _f("EKF_ACC_ADAPT", 4.0, 0.0, 100.0, "", "R inflation per (|f|-g)^2/noise^2"),
+    _f("EKF_ACC_GATE", 0.15, 0.01, 1.0, "g", "accel not fused when ||f|-g| above this"),
+    _f("EKF_MAG_NOISE", 0.01, 1.0e-4, 1.0, "gauss", "magnetometer noise per axis"),
+    _f("EKF_MAG_GATE", 4.0, 1.0, 20.0, "SD", "mag heading innovation gate"),
+    _f("EKF_MAG_DECL", 0.0, -3.1416, 3.1416, "rad", "magnetic declination (east +)"),
+    _f("EKF_MAG_FIELD", 0.0, 0.0, 2.0, "gauss", "expected field strength (0: learn)"),
+    _f("EKF_MAG_FTOL", 0.25, 0.01, 1.0, "", "mag rejected when |B| off by this frac"),
+    _i("EKF_DIV", 5, 1, 50, "", "IMU samples per filter cycle (500/5 = 100 Hz)"),
+    _f("EKF_DT_MIN", 2.0e-4, 1.0e-5, 0.01, "s", "smallest accepted IMU dt"),
+    _f("EKF_DT_MAX", 0.02, 1.0e-3, 0.5, "s", "IMU dt clamp (missed samples)"),
+    _f("EKF_INIT_TIME", 0.1, 0.0, 5.0, "s", "accel averaging before attitude init"),
+    _f("EKF_MAG_WAIT", 0.5, 0.0, 10.0, "s", "wait for mag before init without it"),
+    _f("IMU_GYR_SAT", 8.6, 0.1, 40.0, "rad/s", "gyro sample rejected at/above this"),
+    _f("IMU_ACC_SAT", 78.0, 1.0, 320.0, "m/s^2", "accel sample rejected at/above this"),
+    # --- vertical filter ---
+    _f("BARO_NOISE", 0.4, 0.01, 20.0, "m", "baro altitude noise (incl. prop-wash)"),
+    _f("BARO_GATE", 5.0, 1.0, 20.0, "SD", "baro innovation gate"),
+    _f("BARO_P0", 0.0, 0.0, 120000.0, "Pa", "reference pressure (0: first sample)"),
+    _f("VKF_ACC_NOISE", 0.3, 0.001, 20.0, "m/s^2/rtHz", "vertical accel noise density"),
+    _f("VKF_ABIAS_WALK", 2.0e-3, 1.0e-6, 1.0, "m/s^3/rtHz", "vertical accel bias walk"),
+    _f("VKF_BBIAS_WALK", 0.02, 1.0e-6, 5.0, "m/s/rtHz", "baro bias random walk"),
+    # --- horizontal filter / position fix ---
+    _f("POS_NOISE_MIN", 0.003, 1.0e-4, 100.0, "m", "floor on the fix's reported std"),
+    _f("POS_GATE", 5.0, 1.0, 50.0, "SD", "position fix innovation gate"),
+    _f("HKF_ACC_NOISE", 0.5, 0.001, 20.0, "m/s^2/rtHz", "horizontal accel noise density"),
+    _f("POS_DELAY_MAX", 0.5, 0.0, 2.0, "s", "fixes older than this are rejected"),
+    _f("POS_TIMEOUT", 0.5, 0.01, 10.0, "s", "position invalid without a fix this long"),
+    # --- health ---
+    _f("HLT_FAIL_TIME", 0.5, 0.01, 10.0, "s", "innovation failures before marked bad"),
+    _f("HLT_RECOV_TIME", 1.0, 0.01, 30.0, "s", "good data before the flag clears"),
+    _f("HLT_TILT_STD", 0.1, 0.001, 1.0, "rad", "tilt std above which attitude is bad"),
+    _f("HLT_IMU_TIMEOUT", 0.05, 0.002, 1.0, "s", "attitude bad without IMU this long"),
+    # --- calibration results and procedure ---
+    _f("CAL_GYRO_X", 0.0, -0.5, 0.5, "rad/s", "gyro x offset"),
+    _f("CAL_GYRO_Y", 0.0, -0.5, 0.5, "rad/s", "gyro y offset"),
+    _f("CAL_GYRO_Z", 0.0, -0.5, 0.5, "rad/s", "gyro z offset"),
+    _f("CAL_ACC_OFF_X", 0.0, -5.0, 5.0, "m/s^2", "accel x offset"),
+    _f("CAL_ACC_OFF_Y", 0.0, -5.0, 5.0, "m/s^2", "accel y offset"),
+    _f("CAL_ACC_OFF_Z", 0.0, -5.0, 5.0, "m/s^2", "accel z offset"),
+    _f("CAL_ACC_SCL_X", 1.0, 0.5, 1.5, "", "accel x scale"),
+    _f("CAL_ACC_SCL_Y", 1.0, 0.5, 1.5, "", "accel y scale"),
+    _f("CAL_ACC_SCL_Z", 1.0, 0.5, 1.5, "", "accel z scale"),
+    _f("CAL_MAG_OFF_X", 0.0, -5.0, 5.0, "gauss", "mag hard-iron x"),
+    _f("CAL_MAG_OFF_Y", 0.0, -5.0, 5.0, "gauss", "mag hard-iron y"),
+    _f("CAL_MAG_OFF_Z", 0.0, -5.0, 5.0, "gauss", "mag hard-iron z"),
+    _f("CAL_MAG_SI_XX", 1.0, 0.2, 5.0, "", "mag soft-iron matrix xx"),
+    _f("CAL_MAG_SI_YY", 1.0, 0.2, 5.0, "", "mag soft-iron matrix yy"),
+    _f("CAL_MAG_SI_ZZ", 1.0, 0.2, 5.0, "", "mag soft-iron matrix zz"),
+    _f("CAL_MAG_SI_XY", 0.0, -2.0, 2.0, "", "mag soft-iron matrix xy (=yx)"),
+    _f("CAL_MAG_SI_XZ", 0.0, -2.0, 2.0, "", "mag soft-iron matrix xz (=zx)"),
+    _f("CAL_MAG_SI_YZ", 0.0, -2.0, 2.0, "", "mag soft-iron matrix yz (=zy)"),
+    _i("CAL_GYRO_BOOT", 1, 0, 1, "", "measure gyro offset at boot when still"),
+    _f("CAL_STILL_TIME", 1.0, 0.1, 30.0, "s", "stillness needed for boot gyro cal"),
+    _f("CAL_STILL_GYR", 0.02, 1.0e-4, 1.0, "rad/s", "gyro window std limit for still"),
+    _f("CAL_STILL_ACC", 0.15, 1.0e-3, 5.0, "m/s^2", "accel window std limit for still"),
+)
+
+
+def defaults() -> dict[str, float | int]:
+    """Default value of every estimator parameter, by name."""
+    return {p.name: p.default for p in PARAMS}
