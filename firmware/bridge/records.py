@@ -60,6 +60,15 @@ TELEMETRY_FIELDS = (
     "lyap_lon", "lyap_lat",  # V of eq. 23 for each subsystem
 )
 
+TIMING_FIELDS = (
+    # RT executive timing (firmware/rt/timing_stats.py), cumulative since start-up
+    "ticks", "overruns", "missed_deadlines", "missed_wakeups",  # wake-up > 1 period
+    "longest_overrun_run", "rt_flags",  # rt_flags: firmware.rt.sched.RtStatus.flags()
+    "lat_min_ns", "lat_max_ns", "exec_min_ns", "exec_max_ns", "exec_mean_ns",
+    *(f"lat_c{i}" for i in range(10)),  # counts per coarse bin, edges COARSE_EDGES_US
+    *(f"exec_c{i}" for i in range(10)),
+)
+
 SPECS: dict[Kind, RecordSpec] = {
     Kind.TELEMETRY: RecordSpec(
         Kind.TELEMETRY, TELEMETRY_FIELDS, "HHH" + "d" * (len(TELEMETRY_FIELDS) - 3)
@@ -78,6 +87,9 @@ SPECS: dict[Kind, RecordSpec] = {
         "Iq" + "d" * 7,
     ),
     Kind.EVENT: RecordSpec(Kind.EVENT, ("code", "severity", "arg"), "HBd"),
+    Kind.TIMING: RecordSpec(
+        Kind.TIMING, TIMING_FIELDS, "QQQQII" + "q" * 5 + "Q" * 20
+    ),
     Kind.COMMAND: RecordSpec(
         Kind.COMMAND, ("command", "p1", "p2", "p3", "p4", "p5", "p6", "p7"), "H" + "d" * 7
     ),

@@ -28,6 +28,16 @@ HEADER_SIZE = 64
 MASK = 0xFFFFFFFF
 
 
+def _no_fence() -> None:
+    pass
+
+
+fence = _no_fence
+"""Memory barrier between a slot's sequence word and its payload. A no-op on x86 (TSO) and on
+uniprocessors; :func:`firmware.bridge.shm.install_fences` replaces it on SMP ARM, where stores
+and loads to shared memory may otherwise become visible out of program order."""
+
+
 def ring_bytes(capacity: int, slot_size: int = RECORD_SIZE + 8) -> int:
     """Buffer size needed for a ring of ``capacity`` slots."""
     return HEADER_SIZE + capacity * slot_size
@@ -48,17 +58,36 @@ class RingWriter:
         self._n = 0
         _HDR.pack_into(self._buf, 0, _MAGIC, capacity, slot_size, 0)
 
+    @classmethod
+    def resume(cls, buf: bytearray | memoryview) -> RingWriter:
+        """A writer continuing an initialised ring at its stored ``write_count`` (a restarted
+        producer process); the header is not rewritten, so a reader never sees the count
+        jump back."""
+        view = memoryview(buf)
+        magic, cap, slot, count = _HDR.unpack_from(view, 0)
+        if magic != _MAGIC:
+            raise ValueError("not an MCR ring (bad magic)")
+        self = cls.__new__(cls)
+        self._buf = view
+        self._cap = cap
+        self._slot = slot
+        self._n = count
+        return self
+
     def slot_view(self) -> tuple[memoryview, int]:
         """Begin record ``n``: marks its slot as being written; returns (buffer, payload offset)."""
         off = HEADER_SIZE + (self._n % self._cap) * self._slot
         _U32.pack_into(self._buf, off, (2 * self._n + 1) & MASK)
+        fence()  # odd seq visible before any payload byte
         return self._buf, off + 4
 
     def commit(self) -> None:
         """Publish the record begun with :meth:`slot_view`."""
         off = HEADER_SIZE + (self._n % self._cap) * self._slot
+        fence()  # payload visible before the even seq
         _U32.pack_into(self._buf, off, (2 * self._n + 2) & MASK)
         self._n += 1
+        fence()  # even seq visible before the count that announces it
         _U32.pack_into(self._buf, 12, self._n & MASK)
 
     def write(self, packer: struct.Struct, *values: object) -> None:
@@ -99,6 +128,7 @@ class RingReader:
             behind = (w - self._n) & MASK
             if behind == 0:
                 return None
+            fence()  # count read before the slot it announces
             if behind > self._cap:
                 skip = behind - self._cap
                 self.dropped += skip
@@ -107,7 +137,9 @@ class RingReader:
             want = (2 * self._n + 2) & MASK
             s1 = _U32.unpack_from(self._buf, off)[0]
             if s1 == want:
+                fence()  # seq read before the payload
                 data = bytes(self._buf[off + 4: off + self._slot])
+                fence()  # payload read before the second seq read
                 s2 = _U32.unpack_from(self._buf, off)[0]
                 if s2 == want:
                     self._n = (self._n + 1) & MASK

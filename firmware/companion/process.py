@@ -1,0 +1,343 @@
+"""The companion process: pumps the RT loop's records to the services and watches the loop.
+
+Runs at normal priority. Each iteration (100 Hz by default) it
+
+1. waits up to one poll period on the RT process's pidfd - so the death of the RT process
+   wakes it at once, not at the next poll;
+2. drains the out-ring through the :class:`~firmware.companion.pump.RecordPump` (MAVLink,
+   MCAP logger, parameter store plug in as services) and polls the services;
+3. reads the status block and judges the loop (:class:`LoopWatch`): ``DEAD`` when the
+   process is gone, ``STALLED`` when it lives but has not ticked for ``stall_ms`` (default
+   200 ms, the issue's figure);
+4. pings systemd's watchdog for itself.
+
+On ``DEAD`` or ``STALLED`` it makes the outputs safe (:class:`SafeAction`: ESCs stop, servos
+neutral). A stalled RT process is SIGKILLed first - it could otherwise wake up and drive the
+outputs again; with ``Restart=on-failure`` systemd starts a fresh one, whose new shared-memory
+files the companion re-attaches to. Processes are identified by pid *and* start time, so a
+recycled pid is never mistaken for the loop (nor killed).
+
+The companion never writes anything the loop waits for: the loop's rings overwrite and its
+status block is written without reading. A SIGSTOPped or dead companion therefore cannot
+disturb the loop; it only loses the records that were overwritten (counted in ``dropped``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import select
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+
+from firmware.bridge import shm
+from firmware.companion.pump import RecordPump, RingCommandSink
+from firmware.companion.service import Service
+from firmware.errors import ConfigError, McrError
+from firmware.rt.sd_notify import SdNotifier
+
+SERVICE_PLUGINS: tuple[str, ...] = (
+    # Modules with add_arguments(parser) and create_services(args) -> list[Service];
+    # a module not (yet) present is skipped, like the CLI's COMMANDS.
+    "firmware.companion.mavlink.service",  # issue 6: MAVLink links
+    "firmware.logs.service",  # issue 7: MCAP logger
+    "firmware.companion.param_service",  # parameter storage
+)
+
+
+class Verdict(IntEnum):
+    STARTING = 0
+    ALIVE = 1
+    STOPPED = 2  # clean exit: the RT process made the outputs safe itself
+    DEAD = 3  # process gone without a clean exit
+    STALLED = 4  # process there, no tick for stall_ms
+
+
+class LoopWatch:
+    """Pure decision from a status snapshot, the time and whether the process lives."""
+
+    def __init__(self, stall_ms: float = 200.0) -> None:
+        if not 1.0 <= stall_ms <= 60_000.0:
+            raise ConfigError(f"stall time {stall_ms} ms out of range 1..60000 ms")
+        self.stall_ns = int(stall_ms * 1e6)
+
+    def judge(self, st: shm.Status, now_ns: int, alive: bool) -> Verdict:
+        if st.state == shm.LoopState.STOPPED:
+            return Verdict.STOPPED
+        if not alive:
+            return Verdict.DEAD
+        if st.state == shm.LoopState.STARTING:
+            return Verdict.STARTING
+        if now_ns - st.last_tick_ns > self.stall_ns:
+            return Verdict.STALLED
+        return Verdict.ALIVE
+
+
+class ProcessWatch:
+    """Liveness of one process (pid + start time) through a pidfd: poll-able, no race with
+    pid reuse once opened."""
+
+    def __init__(self, pid: int, start_ticks: int) -> None:
+        self.pid = pid
+        self.fd: int | None = None
+        self._poll = select.poll()
+        if pid <= 0 or shm.proc_start_ticks(pid) != start_ticks:
+            return  # gone already (or the pid now names someone else)
+        try:
+            self.fd = os.pidfd_open(pid)
+        except ProcessLookupError:
+            self.fd = None
+        if self.fd is not None and shm.proc_start_ticks(pid) != start_ticks:
+            os.close(self.fd)  # replaced between the check and the open
+            self.fd = None
+        if self.fd is not None:
+            self._poll.register(self.fd, select.POLLIN)
+
+    def wait_exit(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the process to exit; True if it is gone."""
+        if self.fd is None:
+            time.sleep(max(timeout_s, 0.0))
+            return True
+        return bool(self._poll.poll(max(int(timeout_s * 1000), 0)))
+
+    def kill(self) -> None:
+        if self.fd is not None:
+            try:
+                signal.pidfd_send_signal(self.fd, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+class SafeAction:
+    """What "make the outputs safe" means for this deployment.
+
+    Always marks the status block's output mirror (ESCs 0, servos neutral, ``safed_by``);
+    with a board file also drives the real outputs through the safe-outputs path of the
+    board's HAL (``mcr outputs-safe``).
+    """
+
+    def __init__(self, board_file: str | None = None) -> None:
+        self.board_file = board_file
+        self.runs = 0
+        self._board_fn: Callable[[str], object] | None = None
+        if board_file is not None:
+            self._board_fn = _board_safe_function()
+
+    def __call__(self, status: shm.StatusBlock) -> None:
+        self.runs += 1
+        if self.board_file is not None:
+            if self._board_fn is not None:
+                self._board_fn(self.board_file)
+            else:
+                import subprocess
+
+                subprocess.run([sys.executable, "-m", "firmware.cli.main", "outputs-safe",
+                                "--board", self.board_file], check=False, timeout=10)
+        mark_safe(status, shm.SafedBy.COMPANION)
+
+
+def _board_safe_function() -> Callable[[str], object] | None:
+    """The in-process safe-outputs entry of the issue-4 command module, if it offers one."""
+    try:
+        mod = importlib.import_module("firmware.cli.outputs_safe_cmd")
+    except ModuleNotFoundError:
+        return None
+    fn = getattr(mod, "outputs_safe", None) or getattr(mod, "make_outputs_safe", None)
+    return fn if callable(fn) else None
+
+
+def mark_safe(status: shm.StatusBlock, by: int) -> None:
+    """Write the safe state into the output mirror (the writer is dead: we may write)."""
+    st = status.read()
+    for i in range(shm.N_OUT):
+        status.motors[i] = 0.0
+        status.servos[i] = 0.0
+    status.safed_by = by
+    status.safed_ns = time.monotonic_ns()
+    status.publish(st.tick, st.last_tick_ns, False)
+
+
+@dataclass(slots=True)
+class LossReport:
+    verdict: Verdict
+    pid: int
+    detected_ns: int
+    last_tick_ns: int
+
+    @property
+    def since_last_tick_ms(self) -> float:
+        return (self.detected_ns - self.last_tick_ns) / 1e6
+
+
+class Companion:
+    def __init__(self, name: str, directory: str = shm.DEFAULT_DIR,
+                 services: Sequence[Service] = (), safe_action: SafeAction | None = None,
+                 stall_ms: float = 200.0, poll_hz: float = 100.0,
+                 exit_when_loop_ends: bool = False, attach_timeout_s: float = 30.0) -> None:
+        if not 1.0 <= poll_hz <= 1000.0:
+            raise ConfigError(f"companion poll rate {poll_hz} Hz out of range 1..1000")
+        self.name = name
+        self.directory = directory
+        self.services = list(services)
+        self.safe_action = safe_action or SafeAction()
+        self.watch = LoopWatch(stall_ms)
+        self.poll_s = 1.0 / poll_hz
+        self.exit_when_loop_ends = exit_when_loop_ends
+        self.attach_timeout_s = attach_timeout_s
+        self.notifier = SdNotifier()
+        self.losses: list[LossReport] = []
+        self.end: shm.CompanionEnd | None = None
+        self.pump: RecordPump | None = None
+        self._stop = False
+        self.last_verdict = Verdict.STARTING
+
+    def stop(self, *_: object) -> None:
+        self._stop = True
+
+    def _attach(self, deadline: float, alive: Callable[[], bool] | None) -> bool:
+        while not self._stop:
+            try:
+                self.end = shm.attach_companion_end(self.name, self.directory)
+                return True
+            except shm.ShmError:
+                if time.monotonic() > deadline or (alive is not None and not alive()):
+                    return False
+                time.sleep(0.02)
+        return False
+
+    def run(self, duration_s: float | None = None,
+            child_alive: Callable[[], bool] | None = None) -> int:
+        """Main loop. Returns 0 after a clean loop stop / ``stop()``, 3 after a loop loss
+        when ``exit_when_loop_ends``, 2 when the RT files never appear."""
+        t_end = None if duration_s is None else time.monotonic() + duration_s
+        if not self._attach(time.monotonic() + self.attach_timeout_s, child_alive):
+            if self._stop:
+                return 0
+            raise McrError(f"no RT process: {self.directory}/{self.name}.status never appeared")
+        assert self.end is not None
+        self.pump = RecordPump([self.end.telemetry], self.services,
+                               RingCommandSink(self.end.commands))
+        self.pump.start()
+        self.notifier.notify("READY=1\nSTATUS=companion: attached")
+        wd_every = self.notifier.watchdog_interval_s
+        next_wd = time.monotonic()
+        rc = 0
+        st = self.end.status.read()
+        pw = ProcessWatch(st.pid, st.proc_start)
+        try:
+            while not self._stop and (t_end is None or time.monotonic() < t_end):
+                gone = pw.wait_exit(self.poll_s)
+                self.pump.pump()
+                now = time.monotonic_ns()
+                self.pump.poll(now)
+                st = self.end.status.read()
+                if pw.pid != st.pid:  # the RT process re-created the block in place? re-watch
+                    pw.close()
+                    pw = ProcessWatch(st.pid, st.proc_start)
+                    gone = pw.fd is None
+                verdict = self.watch.judge(st, now, not gone)
+                self.last_verdict = verdict
+                if wd_every is not None and time.monotonic() >= next_wd:
+                    self.notifier.watchdog()
+                    next_wd = time.monotonic() + wd_every
+                if verdict in (Verdict.DEAD, Verdict.STALLED, Verdict.STOPPED):
+                    if verdict != Verdict.STOPPED:
+                        if verdict == Verdict.STALLED:
+                            pw.kill()
+                        self._lost(verdict, st, now)
+                        rc = 3
+                    self.pump.pump()  # the last records the loop wrote
+                    if self.exit_when_loop_ends:
+                        break
+                    pw.close()
+                    new = self._await_new_loop(t_end)
+                    if new is None:
+                        break
+                    pw = new
+        finally:
+            pw.close()
+            self.pump.close()
+            self.notifier.notify("STOPPING=1")
+        return rc if self.exit_when_loop_ends else 0
+
+    def _lost(self, verdict: Verdict, st: shm.Status, now: int) -> None:
+        assert self.end is not None
+        self.safe_action(self.end.status)
+        rep = LossReport(verdict, st.pid, now, st.last_tick_ns)
+        self.losses.append(rep)
+        print(f"mcr companion: loop {verdict.name.lower()} (pid {st.pid}, "
+              f"{rep.since_last_tick_ms:.1f} ms after its last tick): outputs made safe",
+              file=sys.stderr)
+
+    def _await_new_loop(self, t_end: float | None) -> ProcessWatch | None:
+        """Wait for a restarted RT process (new files), re-attach; None when stopping."""
+        assert self.end is not None and self.pump is not None
+        while not self._stop and (t_end is None or time.monotonic() < t_end):
+            if self.end.replaced():
+                old = self.end
+                if self._attach(time.monotonic() + 5.0, None):
+                    old.close()
+                    assert self.end is not None
+                    self.pump.readers = [self.end.telemetry]
+                    self.pump.commands = RingCommandSink(self.end.commands)
+                    for s in self.pump.services:  # same sink object the services hold
+                        self.pump._call(s, "start", self.pump.commands)
+                    st = self.end.status.read()
+                    return ProcessWatch(st.pid, st.proc_start)
+            time.sleep(0.05)
+        return None
+
+
+def load_service_plugins() -> list[object]:
+    mods = []
+    for name in SERVICE_PLUGINS:
+        try:
+            mods.append(importlib.import_module(name))
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+    return mods
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--shm-name", default="mcr", help="name of the RT process's shm files")
+    p.add_argument("--shm-dir", default=shm.DEFAULT_DIR, help="directory of the shm files")
+    p.add_argument("--board", default=None,
+                   help="board file: a lost loop also drives the real outputs safe")
+    p.add_argument("--stall-ms", type=float, default=200.0,
+                   help="a loop not ticking this long is stalled (killed, outputs safe)")
+    p.add_argument("--poll-hz", type=float, default=100.0)
+    p.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    for mod in load_service_plugins():
+        add = getattr(mod, "add_arguments", None)
+        if add is not None:
+            add(p)
+
+
+def services_from_args(args: argparse.Namespace) -> list[Service]:
+    out: list[Service] = []
+    for mod in load_service_plugins():
+        create = getattr(mod, "create_services", None)
+        if create is not None:
+            out.extend(create(args))
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.board is not None and not os.access(args.board, os.R_OK):
+        raise ConfigError(f"board file {args.board}: not readable")
+    comp = Companion(args.shm_name, args.shm_dir, services_from_args(args),
+                     SafeAction(args.board), stall_ms=args.stall_ms, poll_hz=args.poll_hz)
+    signal.signal(signal.SIGTERM, comp.stop)
+    signal.signal(signal.SIGINT, comp.stop)
+    return comp.run(args.duration)

@@ -1,0 +1,98 @@
+"""The flights the RT executive runs: the firmware loop on a HAL backend picked by name.
+
+* ``sil``: the SIL backend's dynamics stepped one loop period per tick, then the loop -
+  real-time SIL (``mcr sil --realtime``) and the timing benchmark;
+* ``linux``: the board's drivers (``hal.linux.board.create_backend(board_file)``), the loop.
+
+Both go through :func:`hal.registry.load_backend`, so ``firmware`` never imports ``sil``.
+The ESC and servo outputs are mirrored into the status block before the loop is built.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from firmware.airframe import Vehicle, load_vehicle
+from firmware.bridge import shm
+from firmware.bridge.ring import RingReader, RingWriter
+from firmware.errors import ConfigError
+from firmware.rt.executive import FlightFactory, mirror_outputs
+from hal.interfaces import Hal
+from hal.registry import BACKENDS, load_backend
+
+
+def make_params(rate_hz: int) -> Any:
+    from firmware.param_defs import default_table
+
+    params = default_table()
+    params.set("LOOP_RATE_HZ", rate_hz, force=True)
+    return params
+
+
+class SilFlight:
+    """One period: physics + sensors (``backend.step()``), then the firmware (``loop.tick()``)."""
+
+    __slots__ = ("backend", "loop", "hal")
+
+    def __init__(self, backend: Any, loop: Any) -> None:
+        self.backend = backend
+        self.loop = loop
+        self.hal: Hal = backend.hal
+
+    def step(self) -> None:
+        self.backend.step()
+        self.loop.tick()
+
+
+class BoardFlight:
+    __slots__ = ("loop", "hal", "backend")
+
+    def __init__(self, backend: Any, hal: Hal, loop: Any) -> None:
+        self.backend = backend
+        self.hal = hal
+        self.loop = loop
+
+    def step(self) -> None:
+        self.loop.tick()
+
+
+def sil_flight_factory(vehicle: str | Vehicle = "mcr", rate_hz: int = 500, seed: int = 0,
+                       ground: bool = False) -> FlightFactory:
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    factory = load_backend("sil")
+    options_cls = importlib.import_module(BACKENDS["sil"][0]).SilOptions
+    options = options_cls(loop_hz=rate_hz, physics_hz=rate_hz, seed=seed, ground=ground)
+
+    def make(out: RingWriter, inp: RingReader, status: shm.StatusBlock) -> SilFlight:
+        from firmware.loop import FlightLoop
+
+        backend = factory(veh, options)
+        status.rate_hz = float(rate_hz)
+        status.n_motors = len(backend.esc_models) if hasattr(backend, "esc_models") else 2
+        mirror_outputs(backend.hal, status)
+        loop = FlightLoop(backend.hal, veh, make_params(rate_hz), out_ring=out, in_ring=inp)
+        return SilFlight(backend, loop)
+
+    return make
+
+
+def board_flight_factory(board_file: str, vehicle: str | Vehicle = "mcr",
+                         rate_hz: int = 500) -> FlightFactory:
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    factory = load_backend("linux")
+
+    def make(out: RingWriter, inp: RingReader, status: shm.StatusBlock) -> BoardFlight:
+        from firmware.loop import FlightLoop
+
+        backend = factory(board_file)
+        hal = getattr(backend, "hal", backend)
+        if not isinstance(hal, Hal):
+            raise ConfigError(f"board backend for {board_file} gave no HAL bundle")
+        status.rate_hz = float(rate_hz)
+        status.n_motors = veh.rotor.count
+        mirror_outputs(hal, status)
+        loop = FlightLoop(hal, veh, make_params(rate_hz), out_ring=out, in_ring=inp)
+        return BoardFlight(backend, hal, loop)
+
+    return make
