@@ -81,14 +81,21 @@ SEV_WARNING = 4
 SEV_INFO = 6
 
 
-def _event_text(code: int) -> str:
-    """Name of an event code if the firmware declares one (``firmware.events.EventCode``)."""
-    try:
-        from firmware.events import EventCode  # type: ignore[import-not-found]
+_EVENT_NAMES: dict[int, str] | None = None
 
-        return EventCode(code).name
-    except (ImportError, ValueError, AttributeError):
-        return f"event {code}"
+
+def _event_text(code: int) -> str:
+    """Name of an EVENT code as the loop declares it (``firmware.loop.Event``)."""
+    global _EVENT_NAMES
+    if _EVENT_NAMES is None:
+        try:
+            from firmware.loop import Event
+
+            _EVENT_NAMES = {v: k for k, v in vars(Event).items()
+                            if k.isupper() and isinstance(v, int)}
+        except ImportError:
+            _EVENT_NAMES = {}
+    return _EVENT_NAMES.get(code, f"event {code}")
 
 
 def _mode_text(mode: int) -> str:
@@ -158,7 +165,7 @@ class McapLogger:
         self._metadata = {k: v for k, v in (metadata or {}).items()
                           if not SECRET_PATTERN.search(k)}
         self._compression = compression
-        self._statustext = statustext
+        self.statustext = statustext
         self._ring_dropped = ring_dropped
         self._fsync = fsync
         self.status = LoggerStatus()
@@ -434,9 +441,9 @@ class McapLogger:
             self._notify(SEV_ERROR, f"Logging failed: {reason}")
 
     def _notify(self, severity: int, text: str) -> None:
-        if self._statustext is not None:
+        if self.statustext is not None:
             try:
-                self._statustext(severity, text[:50])  # STATUSTEXT carries 50 characters
+                self.statustext(severity, text[:50])  # STATUSTEXT carries 50 characters
             except Exception:  # noqa: BLE001 - a broken link must not stop logging
                 pass
 

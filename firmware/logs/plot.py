@@ -21,9 +21,9 @@ import importlib
 import math
 from pathlib import Path
 
+from firmware.bridge.records import Kind
 from firmware.logs.reader import FlightLog, LogFileError, Topic, read_log
 from firmware.logs.schemas import topic_of
-from firmware.bridge.records import Kind
 
 TELEMETRY = topic_of(Kind.TELEMETRY)
 TIMING = topic_of(Kind.TIMING)

@@ -25,8 +25,8 @@ from firmware.logs.scanner import (
     MessageRec,
     MetadataRec,
     NotMcapError,
-    ScanReport,
     Scanner,
+    ScanReport,
     SchemaRec,
 )
 
@@ -165,7 +165,7 @@ def read_log(path: str, topics: Iterable[str] | None = None,
                     if col is None:
                         col = cols[k] = [None] * n
                     col.append(v)
-                for k, col in cols.items():
+                for col in cols.values():
                     if len(col) <= n:
                         col.append(None)
             elif isinstance(item, SchemaRec):
