@@ -1,0 +1,204 @@
+#!/usr/bin/env bash
+# Emulated-board check: install the project on Debian bookworm armhf (the board's OS) the way
+# docs/deploy.md tells a user to, and run the unit tests and a 10 s lockstep SIL hover-recovery
+# flight inside it, under qemu-user-static.
+#
+#   deploy/check-armhf.sh [--rebuild] [--tests 'PYTEST ARGS'] [--no-tests] [--no-flight]
+#
+# The armhf root (debootstrap --foreign + second stage under qemu, ~3-6 min) is cached in
+# $MCR_ARMHF_CACHE (default /var/cache/mcr-armhf) and rebuilt when absent, when its package
+# list changes, or with --rebuild. Each run installs the project afresh into a new venv.
+#
+# Exit status: 0 check passed; 1 check failed (install, tests or flight); 2 cannot run on this
+# machine (the missing piece is named on one line: not root, no debootstrap, no qemu-arm,
+# binfmt_misc unavailable).
+set -euo pipefail
+
+HERE=$(cd "$(dirname "$0")" && pwd)
+SRC=$(cd "$HERE/.." && pwd)
+CACHE=${MCR_ARMHF_CACHE:-/var/cache/mcr-armhf}
+SUITE=bookworm
+ROOT="$CACHE/$SUITE-armhf"
+# Compiled dependencies come from Debian (docs/deploy.md); pytest/hypothesis for the check.
+DEBS=(python3 python3-venv python3-pip ca-certificates systemd
+      python3-numpy python3-can python3-periphery python3-lxml python3-lz4 python3-zstandard
+      python3-pytest python3-hypothesis)
+# Beside the tests the check leaves out on the board (hardware / host-tool ones skip by
+# themselves): everything under tests/ runs, one process, as on the host.
+PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -x -q -p no:cacheprovider"}
+REBUILD=0 RUN_TESTS=1 RUN_FLIGHT=1
+
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --rebuild) REBUILD=1 ;;
+        --tests) shift; PYTEST_ARGS="$1" ;;
+        --no-tests) RUN_TESTS=0 ;;
+        --no-flight) RUN_FLIGHT=0 ;;
+        -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+        *) echo "check-armhf: unknown option: $1" >&2; exit 2 ;;
+    esac
+    shift
+done
+
+say() { printf 'check-armhf: %s\n' "$*"; }
+cannot() { printf 'check-armhf: cannot run: %s\n' "$*" >&2; exit 2; }
+t0=$(date +%s)
+stamp() { printf '[%4ss] ' "$(( $(date +%s) - t0 ))"; }
+
+# ---- what the machine must have ------------------------------------------------------------
+[ "$(id -u)" = 0 ] || cannot "needs root (debootstrap and chroot); run it as root or with sudo"
+command -v debootstrap >/dev/null || cannot "debootstrap missing (apt-get install debootstrap)"
+QEMU=$(command -v qemu-arm-static || true)
+[ -n "$QEMU" ] || cannot "qemu-arm-static missing (apt-get install qemu-user-static binfmt-support)"
+command -v unshare >/dev/null || cannot "unshare missing (apt-get install util-linux)"
+BINFMT=/proc/sys/fs/binfmt_misc
+if [ ! -e "$BINFMT/status" ]; then
+    modprobe binfmt_misc 2>/dev/null || true
+    mount -t binfmt_misc binfmt_misc "$BINFMT" 2>/dev/null \
+        || cannot "binfmt_misc is not mounted and cannot be mounted at $BINFMT (a container without it? run on the host or with --privileged)"
+fi
+if [ ! -e "$BINFMT/qemu-arm" ]; then
+    command -v update-binfmts >/dev/null || cannot "update-binfmts missing (apt-get install binfmt-support)"
+    update-binfmts --enable qemu-arm 2>/dev/null || true
+fi
+[ -e "$BINFMT/qemu-arm" ] || cannot "no qemu-arm binfmt handler registered (update-binfmts --enable qemu-arm failed; is qemu-user-static installed?)"
+grep -q '^enabled' "$BINFMT/qemu-arm" || update-binfmts --enable qemu-arm \
+    || cannot "qemu-arm binfmt handler is disabled and cannot be enabled"
+grep -q '^enabled' "$BINFMT/status" || cannot "binfmt_misc is disabled ($BINFMT/status)"
+HOST_CA=/etc/ssl/certs/ca-certificates.crt
+[ -s "$HOST_CA" ] || cannot "host CA bundle $HOST_CA missing (apt-get install ca-certificates); pip inside the root needs it"
+
+# The Debian mirror the host's apt uses (so the check goes where this machine's apt goes);
+# debootstrap's own default when none is configured.
+mirror() {
+    local m=""
+    if [ -r /etc/apt/sources.list.d/debian.sources ]; then
+        m=$(awk '/^URIs:/ {print $2; exit}' /etc/apt/sources.list.d/debian.sources)
+    fi
+    if [ -z "$m" ] && [ -r /etc/apt/sources.list ]; then
+        m=$(awk '$1 == "deb" && $2 !~ /^\[/ && $0 ~ /debian\/? / {print $2; exit}' /etc/apt/sources.list)
+    fi
+    printf '%s' "$m"
+}
+
+# Run a command in the root, in a private mount namespace so the mounts vanish with it.
+in_root() {
+    unshare --mount --propagation private -- /bin/sh -ec '
+        root=$1; shift
+        mount -t proc proc "$root/proc"
+        mount --rbind /sys "$root/sys"
+        mount --rbind /dev "$root/dev"
+        mount -t tmpfs -o size=256m tmpfs "$root/dev/shm"
+        mount -t tmpfs -o size=1g tmpfs "$root/tmp"
+        exec chroot "$root" /usr/bin/env -i HOME=/root TERM=dumb LANG=C.UTF-8 \
+            PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin "$@"
+    ' in_root "$ROOT" "$@"
+}
+
+mkdir -p "$CACHE"
+exec 9>"$CACHE/.lock"
+flock -n 9 || { say "another check holds $CACHE/.lock; waiting"; flock 9; }
+
+# ---- the root (cached) ---------------------------------------------------------------------
+# The base system comes from debootstrap once; the package list is brought up to date with apt
+# inside it on later runs, so adding a Debian package does not cost a new debootstrap.
+base_key="$SUITE armhf minbase"
+if [ "$REBUILD" = 1 ] || [ "$(cat "$ROOT/.mcr-base-key" 2>/dev/null || true)" != "$base_key" ]; then
+    stamp; say "building Debian $SUITE armhf root in $ROOT (cached for later runs)"
+    rm -rf "$ROOT.new"
+    # Only the base here: debootstrap's resolver does not follow virtual packages
+    # (python3-zstandard needs python3-cffi-backend-api-*); apt installs DEBS below.
+    # shellcheck disable=SC2046
+    debootstrap --foreign --arch=armhf --variant=minbase \
+        "$SUITE" "$ROOT.new" $(mirror) > "$CACHE/debootstrap-1.log" 2>&1 \
+        || { tail -20 "$CACHE/debootstrap-1.log"; say "FAILED: debootstrap first stage (log $CACHE/debootstrap-1.log)"; exit 1; }
+    # With binfmt's F flag the interpreter is the host's; without it the root needs its own.
+    install -D -m 755 "$QEMU" "$ROOT.new/usr/bin/qemu-arm-static"
+    stamp; say "debootstrap second stage under qemu-arm"
+    chroot "$ROOT.new" /debootstrap/debootstrap --second-stage > "$CACHE/debootstrap-2.log" 2>&1 \
+        || { tail -20 "$CACHE/debootstrap-2.log"; say "FAILED: debootstrap second stage (log $CACHE/debootstrap-2.log)"; exit 1; }
+    printf '%s\n' "$base_key" > "$ROOT.new/.mcr-base-key"
+    rm -rf "$ROOT"
+    mv "$ROOT.new" "$ROOT"
+    stamp; say "root ready"
+else
+    stamp; say "using cached root $ROOT"
+fi
+if [ "$(cat "$ROOT/.mcr-debs" 2>/dev/null || true)" != "${DEBS[*]}" ]; then
+    stamp; say "apt-get install in the root: ${DEBS[*]}"
+    cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
+    in_root /bin/sh -ec "apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ${DEBS[*]} && apt-get clean" \
+        > "$CACHE/apt.log" 2>&1 \
+        || { tail -20 "$CACHE/apt.log"; say "FAILED: apt-get install in the root (log $CACHE/apt.log)"; exit 1; }
+    printf '%s\n' "${DEBS[*]}" > "$ROOT/.mcr-debs"
+fi
+in_root /bin/sh -c 'printf "root: %s %s, %s\n" "$(. /etc/os-release; echo "$PRETTY_NAME")" "$(uname -m)" "$(python3 --version)"'
+
+# ---- install the project by the documented path (docs/deploy.md) ---------------------------
+# Workstation side: a pure-Python wheel of the project. Board side: a venv that sees Debian's
+# compiled packages, and pip for the project and the pure / armv7 wheels.
+stamp; say "building the project wheel on the host"
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+(cd "$SRC" && python3 -m pip wheel --quiet --no-deps --no-build-isolation -w "$WORK/dist" . ) \
+    > "$WORK/wheel.log" 2>&1 || (cd "$SRC" && python3 -m pip wheel --quiet --no-deps -w "$WORK/dist" .) \
+    > "$WORK/wheel.log" 2>&1 || { cat "$WORK/wheel.log"; say "FAILED: building the wheel"; exit 1; }
+WHEEL=$(ls "$WORK"/dist/*.whl)
+rm -rf "$ROOT/opt/mcr-check"
+mkdir -p "$ROOT/opt/mcr-check"
+cp "$WHEEL" "$ROOT/opt/mcr-check/"
+# The tests run against the installed wheel, from a directory without the source packages.
+cp -r "$SRC/tests" "$ROOT/opt/mcr-check/tests"
+cp "$SRC/pyproject.toml" "$ROOT/opt/mcr-check/pyproject.toml"
+find "$ROOT/opt/mcr-check" -name __pycache__ -prune -exec rm -rf {} +
+cp "$HOST_CA" "$ROOT/etc/ssl/certs/ca-certificates.crt"
+cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
+
+stamp; say "pip install $(basename "$WHEEL") into a --system-site-packages venv (under qemu)"
+in_root /bin/sh -ec '
+    rm -rf /opt/mcr/venv
+    python3 -m venv --system-site-packages /opt/mcr/venv
+    /opt/mcr/venv/bin/pip install --quiet --disable-pip-version-check --only-binary=:all: \
+        /opt/mcr-check/*.whl
+    /opt/mcr/venv/bin/python - <<EOF
+import importlib.metadata as md
+for name in ("mcr-flight", "numpy", "python-can", "python-periphery", "pymavlink", "fastcrc",
+             "mcap", "zstandard", "lz4", "lxml"):
+    try:
+        print(f"  {name} {md.version(name)}")
+    except md.PackageNotFoundError:
+        print(f"  {name} (not installed)")
+EOF
+    /opt/mcr/venv/bin/mcr --version
+' || { say "FAILED: installing the project in the armhf root"; exit 1; }
+
+status=0
+# ---- unit tests ----------------------------------------------------------------------------
+if [ "$RUN_TESTS" = 1 ]; then
+    stamp; say "pytest $PYTEST_ARGS (armv7l, under qemu)"
+    # shellcheck disable=SC2086
+    if in_root /bin/sh -c "cd /opt/mcr-check && exec /opt/mcr/venv/bin/python -m pytest $PYTEST_ARGS"; then
+        stamp; say "tests passed"
+    else
+        stamp; say "FAILED: tests"; status=1
+    fi
+fi
+
+# ---- 10 s lockstep SIL hover-recovery flight -----------------------------------------------
+if [ "$RUN_FLIGHT" = 1 ]; then
+    stamp; say "mcr sil --scenario hover-recovery --duration 10 (lockstep, armv7l)"
+    if in_root /bin/sh -ec '
+        cd /tmp
+        /opt/mcr/venv/bin/mcr sil --scenario hover-recovery --duration 10 --summary /tmp/hover.json
+        echo "flight summary:"
+        cat /tmp/hover.json; echo
+    '; then
+        stamp; say "flight ran"
+    else
+        stamp; say "FAILED: SIL flight"; status=1
+    fi
+fi
+
+stamp
+if [ "$status" = 0 ]; then say "PASSED"; else say "FAILED"; fi
+exit "$status"
