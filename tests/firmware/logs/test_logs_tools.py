@@ -5,6 +5,7 @@ import os
 import struct
 
 import pytest
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from firmware.cli.main import main
@@ -90,7 +91,7 @@ def test_recover_truncated_file(tmp_path, flight_log, frac):
     data = open(flight_log, "rb").read()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[:int(len(data) * frac)])
-    with pytest.raises(Exception):  # the standard reader refuses it
+    with pytest.raises((McapError, struct.error, ValueError)):  # the standard reader refuses it
         with open(cut, "rb") as f:
             list(make_reader(f).iter_messages())
     out = tmp_path / "rec.mcap"
