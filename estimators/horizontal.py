@@ -148,27 +148,25 @@ class HorizontalKf:
             self.rejected += 1
             return ratio
         k0, k1 = c00 / S, c01 / S
-        # Correct the entries from the validity time on, and the present state.
+        # Correct the entries after the validity time (history a later fix is compared
+        # with), then the present state.
         j = i
         t_list = self._t
-        for _ in range(self._count):
+        head = self._head
+        while j != head:
+            j += 1
+            if j == self._n:
+                j = 0
             D = (t_list[j] - t_valid_ns) * 1e-9
-            if D < 0.0:
-                break
             kp = k0 + D * k1
             self._pn[j] += kp * inn_n
             self._vn[j] += k1 * inn_n
             self._pe[j] += kp * inn_e
             self._ve[j] += k1 * inn_e
-            u0, u1 = c00 + D * c01, c01
+            u0 = c00 + D * c01
             self._c00[j] -= u0 * u0 / S
-            self._c01[j] -= u0 * u1 / S
-            self._c11[j] -= u1 * u1 / S
-            j += 1
-            if j == self._n:
-                j = 0
-            if j == (self._head + 1) % self._n:
-                break
+            self._c01[j] -= u0 * c01 / S
+            self._c11[j] -= c01 * c01 / S
         D = (self.now_ns - t_valid_ns) * 1e-9
         if D < 0.0:
             D = 0.0

@@ -74,6 +74,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="HAL backend (default: linux with --board, else sil)")
     p.add_argument("--seed", type=int, default=0, help="SIL noise seed")
     p.add_argument("--ground", action="store_true", help="SIL: vehicle starts on the ground")
+    p.add_argument("--fly", action="store_true",
+                   help="SIL: arm, take off and hover by itself (benchmarks, tests)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many s")
     p.add_argument("--timing-hz", type=float, default=10.0, help="TIMING record rate")
     p.add_argument("--warmup", type=int, default=200, help="unpaced warm-up ticks")
@@ -128,7 +130,8 @@ def cmd_rt(args: argparse.Namespace) -> int:
             raise ConfigError("--backend linux needs --board FILE")
         factory = flights.board_flight_factory(args.board, args.vehicle, cfg.rate_hz)
     else:
-        factory = flights.sil_flight_factory(args.vehicle, cfg.rate_hz, args.seed, args.ground)
+        factory = flights.sil_flight_factory(args.vehicle, cfg.rate_hz, args.seed, args.ground,
+                                             args.fly)
     return run_executive(cfg, factory)
 
 

@@ -4,7 +4,7 @@ Runs at normal priority. Each iteration (100 Hz by default) it
 
 1. waits up to one poll period on the RT process's pidfd - so the death of the RT process
    wakes it at once, not at the next poll;
-2. drains the out-ring through the :class:`~firmware.companion.pump.RecordPump` (MAVLink,
+2. drains the out-ring through the :class:`~firmware.companion.pump.Pump` (MAVLink,
    MCAP logger, parameter store plug in as services) and polls the services;
 3. reads the status block and judges the loop (:class:`LoopWatch`): ``DEAD`` when the
    process is gone, ``STALLED`` when it lives but has not ticked for ``stall_ms`` (default
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 from firmware.bridge import shm
-from firmware.companion.pump import RecordPump, RingCommandSink
+from firmware.companion.pump import Pump, RingCommandSink
 from firmware.companion.service import Service
 from firmware.errors import ConfigError, McrError
 from firmware.rt.sd_notify import SdNotifier
@@ -197,7 +197,7 @@ class Companion:
         self.notifier = SdNotifier()
         self.losses: list[LossReport] = []
         self.end: shm.CompanionEnd | None = None
-        self.pump: RecordPump | None = None
+        self.pump: Pump | None = None
         self._stop = False
         self.last_verdict = Verdict.STARTING
 
@@ -225,8 +225,7 @@ class Companion:
                 return 0
             raise McrError(f"no RT process: {self.directory}/{self.name}.status never appeared")
         assert self.end is not None
-        self.pump = RecordPump([self.end.telemetry], self.services,
-                               RingCommandSink(self.end.commands))
+        self.pump = Pump(self.end.telemetry, self.services, self.end.commands)
         self.pump.start()
         self.notifier.notify("READY=1\nSTATUS=companion: attached")
         wd_every = self.notifier.watchdog_interval_s
@@ -237,7 +236,6 @@ class Companion:
         try:
             while not self._stop and (t_end is None or time.monotonic() < t_end):
                 gone = pw.wait_exit(self.poll_s)
-                self.pump.pump()
                 now = time.monotonic_ns()
                 self.pump.poll(now)
                 st = self.end.status.read()

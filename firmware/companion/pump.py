@@ -1,13 +1,13 @@
 """The record pump: RT out-ring(s) -> decoded records -> every companion service.
 
 One code path for both ways the companion runs: the companion process calls
-:meth:`RecordPump.pump` and :meth:`RecordPump.poll` from its main loop (rings in shared
+:meth:`Pump.poll` from its main loop (rings in shared
 memory), and lockstep SIL calls the same two methods inline every N loop ticks (rings over
 ``bytearray``). Services send commands back through :class:`RingCommandSink`.
 
 A service that raises is reported once on stderr and dropped from the list (one bad
 consumer must not take the link or the logger down with it); the error count stays in
-:attr:`RecordPump.service_errors`.
+:attr:`Pump.service_errors`.
 """
 
 from __future__ import annotations
@@ -45,13 +45,22 @@ class RingCommandSink:
         self.sent += 1
 
 
-class RecordPump:
-    """Decode every record the loop wrote and hand it to each service."""
+class Pump:
+    """Decode every record the loop wrote and hand it to each service.
 
-    def __init__(self, readers: Sequence[RingReader], services: Sequence[Service],
-                 commands: RingCommandSink | None) -> None:
-        self.readers = list(readers)
+    ``Pump(reader_or_readers, services, commands)``: ``commands`` is the in-ring's
+    :class:`RingWriter` (wrapped in a :class:`RingCommandSink`) or a sink. :meth:`poll`
+    drains the rings and then polls the services - what lockstep SIL calls every N ticks and
+    the companion process every iteration. Services are started on the first poll unless
+    :meth:`start` was called.
+    """
+
+    def __init__(self, readers: RingReader | Sequence[RingReader], services: Sequence[Service],
+                 commands: RingWriter | RingCommandSink | None) -> None:
+        self.readers = [readers] if isinstance(readers, RingReader) else list(readers)
         self.services: list[Service] = list(services)
+        if isinstance(commands, RingWriter):
+            commands = RingCommandSink(commands)
         self.commands = commands
         self.records = 0
         self.rejected = 0  # slots whose kind is unknown (torn header, version skew)
@@ -92,7 +101,15 @@ class RecordPump:
         self.records += n
         return n
 
-    def poll(self, now_ns: int) -> None:
+    def poll(self, now_ns: int) -> int:
+        """Drain the rings, then give every service its periodic turn; records handed on."""
+        if not self._started:
+            self.start()
+        n = self.pump()
+        self.poll_services(now_ns)
+        return n
+
+    def poll_services(self, now_ns: int) -> None:
         for s in list(self.services):
             self._call(s, "poll", now_ns)
 
@@ -127,3 +144,6 @@ class RecordPump:
             if s in self.services:
                 self.services.remove(s)
         self._dead.clear()
+
+
+RecordPump = Pump

@@ -31,17 +31,39 @@ def make_params(rate_hz: int) -> Any:
 
 
 class SilFlight:
-    """One period: physics + sensors (``backend.step()``), then the firmware (``loop.tick()``)."""
+    """One period: physics + sensors (``backend.step()``), then the firmware (``loop.tick()``).
 
-    __slots__ = ("backend", "loop", "hal")
+    With ``fly`` the vehicle is held by the launcher, armed at 0.3 s, told to take off at
+    0.35 s and released at 0.5 s (simulated time), as the lockstep hover scenarios do - so the
+    controller and allocation run every tick (the timing benchmark's "full work").
+    """
 
-    def __init__(self, backend: Any, loop: Any) -> None:
+    __slots__ = ("backend", "loop", "hal", "_script", "_release_ns")
+
+    def __init__(self, backend: Any, loop: Any, fly: bool = False) -> None:
+        from firmware.commands import CommandId
+
         self.backend = backend
         self.loop = loop
         self.hal: Hal = backend.hal
+        self._script: list[tuple[int, int]] = []
+        self._release_ns = -1
+        if fly:
+            backend.held = True
+            self._release_ns = 500_000_000
+            self._script = [(300_000_000, int(CommandId.ARM)),
+                            (350_000_000, int(CommandId.TAKEOFF))]
 
     def step(self) -> None:
-        self.backend.step()
+        be = self.backend
+        be.step()
+        if self._release_ns >= 0:
+            now = be.t_ns
+            while self._script and now >= self._script[0][0]:
+                self.loop.command(self._script.pop(0)[1], 1.0)
+            if now >= self._release_ns:
+                be.held = False
+                self._release_ns = -1
         self.loop.tick()
 
 
@@ -58,7 +80,7 @@ class BoardFlight:
 
 
 def sil_flight_factory(vehicle: str | Vehicle = "mcr", rate_hz: int = 500, seed: int = 0,
-                       ground: bool = False) -> FlightFactory:
+                       ground: bool = False, fly: bool = False) -> FlightFactory:
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     factory = load_backend("sil")
     options_cls = importlib.import_module(BACKENDS["sil"][0]).SilOptions
@@ -72,7 +94,7 @@ def sil_flight_factory(vehicle: str | Vehicle = "mcr", rate_hz: int = 500, seed:
         status.n_motors = len(backend.esc_models) if hasattr(backend, "esc_models") else 2
         mirror_outputs(backend.hal, status)
         loop = FlightLoop(backend.hal, veh, make_params(rate_hz), out_ring=out, in_ring=inp)
-        return SilFlight(backend, loop)
+        return SilFlight(backend, loop, fly)
 
     return make
 

@@ -1,0 +1,1 @@
+"""Controllers: pure algorithms with ``update(est, sp, t_s, dt, out)``, no I/O."""

@@ -1,0 +1,246 @@
+"""MCR backstepping hover controller, ``mcr-coaxial-helicopter.md`` §3, eqs. 11-29.
+
+Structure, as derived in the paper:
+
+* altitude, eq. 14: ``T_c = m/c_theta (-k_z1 (z - z_d) - k_z2 z' + D/m c_theta - L/m s_theta + g)``;
+  here divided by ``c_phi c_theta`` (the paper derives it for ``phi = 0``; the factor makes it
+  exact for the tilted vehicle and is eq. 14 at ``phi = 0``), with ``z' - z_d'`` for tracking,
+  and the fin drag ``D = kappa T_c`` of eq. 9 (``v_h^2 = T_c/(2 rho A)``, eq. 8) solved for
+  ``T_c`` in closed form;
+* longitudinal subsystem, eqs. 16-22: chain ``x1' = x2, x2' = f(x3), x3' = x4, x4' = u_theta``
+  with ``f(x3) = -(L/m) c3 - (L/m) t3 s3 + g t3`` (eq. 16), errors ``e1..e4``, virtual
+  controls ``x2^v = x1d' - e1`` (eq. 19), ``delta1^v = x2^v' - (k1/k2) e1 - e2``,
+  ``delta2^v = delta1^v' - (k2/k3) e2 - e3`` and the control of eq. 22
+  ``u = (delta2^v' - (k3/k4) e3 - e4 - f''(x3) x4^2) / f'(x3)``; ``tau_theta = I_yy u - M_bar``
+  (eq. 12);
+* lateral subsystem, eqs. 25-26: the same chain with ``f(x3) = (Y/m) c3 - g s3``, whose
+  derivatives are the paper's ``d3 = f'``, ``d4 = f''``; ``tau_phi = I_xx u_phi - L_bar``;
+* directional, eq. 27: ``tau_psi = I_zz (-k_psi1 (psi - psi_d) - k_psi2 psi') - N_bar``.
+
+Two printing slips of the paper are corrected so that eq. 24 (``V' = -sum k_i e_i^2``)
+actually holds; ``tools/derive_backstepping.py`` checks this symbolically:
+
+1. The paper defines ``e3 = {L/m c + L/m t s - g t} - delta1^v`` and ``d1``, ``d2`` as
+   derivatives of that brace, which is ``-x2'``; the step before it needs ``e3 = x2' -
+   delta1^v``. We use ``e3 = f(x3) - delta1^v`` with ``f = x2'`` and ``f', f''`` in place of
+   ``d1``, ``d2`` (for the lateral chain the paper's signs are already consistent: its
+   ``d3, d4`` are ``f', f''``).
+2. ``delta2^v`` needs ``delta1^v'`` (the paper prints ``delta1^v``), and the paper's ``d2``
+   has ``2 L/m s t^2`` where the derivative of ``d1`` gives ``2 L/m s t^3``.
+
+The time derivatives of the virtual controls are analytic (no numerical differentiation):
+along the model, ``x1'' = f``, ``x1''' = f' x4``, so every derivative up to ``delta2^v'`` is a
+closed form of (x1..x4, f, f') and the reference's derivatives up to the 4th.
+
+Frames: the laws are written in the paper's frame (z up, body FLU). The inputs are mapped
+from NED/FRD with ``D = diag(1, -1, -1)`` (hal/frames.py) and the torques mapped back.
+Horizontal errors are expressed in the heading frame (rotated by the yaw angle), so that
+"longitudinal" is along the vehicle's x axis as the subsystem split of §3 assumes (it reduces
+to the paper's inertial x at ``psi = 0``). ``L`` and ``Y`` (aileron forces of the pitch and
+roll pairs, ``tau_theta = l_r L_p``, ``tau_phi = l_r L_r``, all fin forces included) are
+``I u / l_r`` of the previous step; ``M_bar, L_bar`` from the fins' flow angle due to the body's velocity and rates (the
+linearised eq. 9 moments: a fin below the CG in a sideslip rolls the vehicle into it); ``N_bar = 0`` (no yaw aerodynamic moment in hover).
+"""
+
+from __future__ import annotations
+
+import math
+
+from firmware.airframe import Vehicle
+from firmware.state import ControlOutput, EstimatorState, Setpoint
+from hal.frames import euler_rates
+
+_MAX_TILT = 1.0  # rad: the chain's tan() terms are kept away from +-90 deg
+
+
+class BacksteppingChain:
+    """One 4th-order backstepping subsystem (eqs. 16-22). Stores its internals."""
+
+    __slots__ = ("c12", "c23", "c34", "k1", "k2", "k3", "k4",
+                 "e1", "e2", "e3", "e4", "x2v", "d1v", "d2v", "v")
+
+    def __init__(self, k1: float, k2: float, k3: float, k4: float) -> None:
+        self.set_gains(k1, k2, k3, k4)
+        self.e1 = self.e2 = self.e3 = self.e4 = 0.0
+        self.x2v = self.d1v = self.d2v = 0.0
+        self.v = 0.0
+
+    def set_gains(self, k1: float, k2: float, k3: float, k4: float) -> None:
+        if min(k1, k2, k3, k4) <= 0.0:
+            raise ValueError("backstepping gains must be > 0")
+        self.k1, self.k2, self.k3, self.k4 = k1, k2, k3, k4
+        self.c12, self.c23, self.c34 = k1 / k2, k2 / k3, k3 / k4
+
+    def update(
+        self, x1: float, x2: float, x4: float, f: float, fp: float, fpp: float,
+        r0: float, r1: float, r2: float, r3: float, r4: float,
+    ) -> float:
+        """The control ``u`` (= x4') of eq. 22; ``r0..r4`` are x1d and its derivatives."""
+        c12, c23, c34 = self.c12, self.c23, self.c34
+        e1 = x1 - r0  # eq. 17
+        e1d = x2 - r1
+        x2v = r1 - e1  # eq. 19
+        x2vd = r2 - e1d
+        e2 = x2 - x2v
+        e1dd = f - r2  # x2' = f
+        x2vdd = r3 - e1dd
+        e2d = f - x2vd
+        d1v = x2vd - c12 * e1 - e2
+        d1vd = x2vdd - c12 * e1d - e2d
+        e3 = f - d1v
+        fd = fp * x4  # f' x3'
+        e1ddd = fd - r3
+        x2vddd = r4 - e1ddd
+        e2dd = fd - x2vdd
+        d1vdd = x2vddd - c12 * e1dd - e2dd
+        e3d = fd - d1vd
+        d2v = d1vd - c23 * e2 - e3
+        d2vd = d1vdd - c23 * e2d - e3d
+        e4 = fp * x4 - d2v
+        self.e1, self.e2, self.e3, self.e4 = e1, e2, e3, e4
+        self.x2v, self.d1v, self.d2v = x2v, d1v, d2v
+        self.v = 0.5 * (self.k1 * e1 * e1 + self.k2 * e2 * e2 + self.k3 * e3 * e3
+                        + self.k4 * e4 * e4)  # eq. 23
+        return (d2vd - c34 * e3 - e4 - fpp * x4 * x4) / fp  # eq. 22
+
+
+def f_longitudinal(x3: float, l_m: float, g: float) -> tuple[float, float, float]:
+    """f, f', f'' of eq. 16's ``x2' = -(L/m) c - (L/m) t s + g t`` at ``x3 = theta``."""
+    c, s = math.cos(x3), math.sin(x3)
+    t = s / c
+    sec2 = 1.0 + t * t
+    f = -l_m * c - l_m * t * s + g * t
+    fp = -l_m * (s * t * t + t * c) + g * sec2
+    fpp = -l_m * (c + 3.0 * s * t + 2.0 * s * t * t * t) + 2.0 * g * t * sec2
+    return f, fp, fpp
+
+
+def f_lateral(x3: float, y_m: float, g: float) -> tuple[float, float, float]:
+    """f, d3, d4 of eqs. 25-26: ``f = (Y/m) c - g s`` at ``x3 = phi``."""
+    c, s = math.cos(x3), math.sin(x3)
+    return y_m * c - g * s, -y_m * s - g * c, -y_m * c + g * s
+
+
+class McrBacksteppingController:
+    """Eqs. 14, 16-22, 25-27 on the estimator's state; output thrust + FRD torques."""
+
+    N_INTERNALS = 16
+
+    def __init__(self, vehicle: Vehicle, params) -> None:  # type: ignore[no-untyped-def]
+        fins = vehicle.fins
+        assert fins is not None
+        self.m = vehicle.mass.mass_kg
+        self.ixx = vehicle.mass.inertia_xx_kg_m2
+        self.iyy = vehicle.mass.inertia_yy_kg_m2
+        self.izz = vehicle.mass.inertia_zz_kg_m2
+        self.g = vehicle.environment.gravity_m_s2
+        rho = vehicle.environment.air_density_kg_m3
+        area = vehicle.rotor.disc_area_m2
+        self.lr = fins.lever_arm_m
+        # fin drag of both pairs at zero lift, eq. 9 with v_h^2 = T_c/(2 rho A): D = kappa T_c
+        self.kappa = 2.0 * 0.5 * fins.area_m2 * fins.cd0 / (2.0 * area)
+        # eq. 9's moments from the flow angle at the fins, per unit v_h and unit velocity
+        self.damp_v = 0.5 * rho * fins.area_m2 * fins.lift_slope_per_rad * self.lr
+        self.rho_a2 = 2.0 * rho * area
+        self.lon = BacksteppingChain(1.0, 1.0, 1.0, 1.0)
+        self.lat = BacksteppingChain(1.0, 1.0, 1.0, 1.0)
+        self.kz1 = self.kz2 = self.kpsi1 = self.kpsi2 = 0.0
+        self.max_tilt = 0.6
+        self.configure(params)
+        self.l_prev = 0.0  # pitch-pair force L (N), paper frame
+        self.y_prev = 0.0  # roll-pair force Y (N)
+        self.thrust = self.m * self.g
+
+    def configure(self, params) -> None:  # type: ignore[no-untyped-def]
+        p = params
+        self.lon.set_gains(p["BS_LON_K1"], p["BS_LON_K2"], p["BS_LON_K3"], p["BS_LON_K4"])
+        self.lat.set_gains(p["BS_LAT_K1"], p["BS_LAT_K2"], p["BS_LAT_K3"], p["BS_LAT_K4"])
+        self.kz1, self.kz2 = p["BS_KZ1"], p["BS_KZ2"]
+        self.kpsi1, self.kpsi2 = p["BS_KPSI1"], p["BS_KPSI2"]
+        self.max_tilt = p["BS_MAX_TILT"]
+
+    def reset(self) -> None:
+        self.l_prev = self.y_prev = 0.0
+
+    def update(self, est: EstimatorState, sp: Setpoint, t_s: float, dt: float,
+               out: ControlOutput) -> None:
+        g, m = self.g, self.m
+        # NED/FRD -> paper frame (z up, FLU): phi = phi, theta = -theta, psi = -psi
+        phi = est.roll_rad
+        theta = -est.pitch_rad
+        psi = -est.yaw_rad
+        p_b, q_b, r_b = est.rate_x_rad_s, -est.rate_y_rad_s, -est.rate_z_rad_s
+        tmax = _MAX_TILT
+        phi_c = tmax if phi > tmax else (-tmax if phi < -tmax else phi)
+        theta_c = tmax if theta > tmax else (-tmax if theta < -tmax else theta)
+        phid, thetad, psid = euler_rates(phi_c, theta_c, p_b, q_b, r_b)
+        # heading frame: rotate the horizontal errors by -psi (paper frame: x north, y west)
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        ex_n = est.pos_n_m - sp.pos_n_m
+        ey_w = -(est.pos_e_m - sp.pos_e_m)
+        vx_n, vy_w = est.vel_n_m_s, -est.vel_e_m_s
+        x1 = cpsi * ex_n + spsi * ey_w
+        y1 = -spsi * ex_n + cpsi * ey_w
+        x2 = cpsi * vx_n + spsi * vy_w
+        y2 = -spsi * vx_n + cpsi * vy_w
+
+        def rot(a_n: float, a_e: float) -> tuple[float, float]:
+            a_w = -a_e
+            return cpsi * a_n + spsi * a_w, -spsi * a_n + cpsi * a_w
+
+        rx1, ry1 = rot(sp.vel_n_m_s, sp.vel_e_m_s)
+        rx2, ry2 = rot(sp.acc_n_m_s2, sp.acc_e_m_s2)
+        rx3, ry3 = rot(sp.jerk_n, sp.jerk_e)
+        rx4, ry4 = rot(sp.snap_n, sp.snap_e)
+        # altitude, eq. 14 (z up): z - z_d = -(down - down_d)
+        ez = -(est.pos_d_m - sp.pos_d_m)
+        ezd = -(est.vel_d_m_s - sp.vel_d_m_s)
+        l_m = self.l_prev / m
+        y_m = self.y_prev / m
+        cth, sth = math.cos(theta_c), math.sin(theta_c)
+        cos_tilt = math.cos(phi_c) * cth
+        acc = -self.kz1 * ez - self.kz2 * ezd - sp.acc_d_m_s2
+        thrust = m * (acc - l_m * sth + g) / (cos_tilt * (1.0 - self.kappa))
+        if thrust < 0.0:
+            thrust = 0.0
+        self.thrust = thrust
+        # longitudinal, eqs. 16-22 (x3 = theta, x4 = theta')
+        f, fp, fpp = f_longitudinal(theta_c, l_m, g)
+        u_theta = self.lon.update(x1, x2, thetad, f, fp, fpp, 0.0, rx1, rx2, rx3, rx4)
+        # lateral, eqs. 25-26 (x3 = phi, x4 = phi'); y axis of the paper points west/left
+        f, fp, fpp = f_lateral(phi_c, y_m, g)
+        u_phi = self.lat.update(y1, y2, phid, f, fp, fpp, 0.0, ry1, ry2, ry3, ry4)
+        # aerodynamic moments of the fins (eq. 9's L_bar, M_bar): the flow angle at the fins
+        # from the body velocity and rates, -(u + q l_r)/v_h, times 1/2 rho v_h^2 S a l_r
+        # (v_h of eq. 8). Computed in FRD, then mapped to the paper frame.
+        vh = math.sqrt(thrust / self.rho_a2) if thrust > 0.0 else 0.0
+        qw_, qx_, qy_, qz_ = est.q_w, est.q_x, est.q_y, est.q_z
+        vn, ve, vd = est.vel_n_m_s, est.vel_e_m_s, est.vel_d_m_s
+        ub = ((1.0 - 2.0 * (qy_ * qy_ + qz_ * qz_)) * vn + 2.0 * (qx_ * qy_ + qw_ * qz_) * ve
+              + 2.0 * (qx_ * qz_ - qw_ * qy_) * vd)
+        vb = (2.0 * (qx_ * qy_ - qw_ * qz_) * vn + (1.0 - 2.0 * (qx_ * qx_ + qz_ * qz_)) * ve
+              + 2.0 * (qy_ * qz_ + qw_ * qx_) * vd)
+        lr = self.lr
+        kd = self.damp_v * vh
+        mx_aero = kd * (vb - est.rate_x_rad_s * lr)
+        my_aero = -kd * (ub + est.rate_y_rad_s * lr)
+        l_bar = mx_aero
+        m_bar = -my_aero
+        tau_theta = self.iyy * u_theta - m_bar  # eq. 12
+        tau_phi = self.ixx * u_phi - l_bar
+        epsi = psi - (-sp.yaw_rad)
+        epsi = (epsi + math.pi) % (2.0 * math.pi) - math.pi
+        tau_psi = self.izz * (-self.kpsi1 * epsi - self.kpsi2 * (psid + sp.yaw_rate_rad_s))  # eq. 27
+        # total fin forces (control + aerodynamic part): L = I_yy u_theta / l_r, Y likewise
+        self.l_prev = self.iyy * u_theta / lr
+        self.y_prev = self.ixx * u_phi / lr
+        out.thrust_n = thrust
+        out.tau_x_nm = tau_phi
+        out.tau_y_nm = -tau_theta
+        out.tau_z_nm = -tau_psi
+        lon, lat, it = self.lon, self.lat, out.internals
+        it[0], it[1], it[2], it[3] = lon.e1, lon.e2, lon.e3, lon.e4
+        it[4], it[5], it[6], it[7] = lat.e1, lat.e2, lat.e3, lat.e4
+        it[8], it[9], it[10] = lon.x2v, lon.d1v, lon.d2v
+        it[11], it[12], it[13] = lat.x2v, lat.d1v, lat.d2v
+        it[14], it[15] = lon.v, lat.v

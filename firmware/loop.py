@@ -1,0 +1,305 @@
+"""The fixed-rate flight loop: sensor read -> estimator -> modes -> control -> allocation ->
+outputs -> records.
+
+:class:`FlightLoop` is the same object on the board (clocked by the RT executive against
+the monotonic clock) and in SIL (clocked by the simulator in lockstep). It does no socket
+or file I/O: it talks to the outside only through the HAL and the two rings (records out,
+commands and parameter changes in). All state it passes between stages is preallocated
+(:mod:`firmware.state`) and reused every tick.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+
+from firmware.airframe import Vehicle
+from firmware.bridge.records import SPECS, Kind
+from firmware.bridge.ring import RingReader, RingWriter
+from firmware.commands import CommandId
+from firmware.errors import ConfigError, ParamError
+from firmware.modes import Mode, ModeMachine, Result
+from firmware.params import ParamTable
+from firmware.state import ActuatorCommand, ControlOutput, EstimatorState, Setpoint
+from hal.interfaces import Hal
+from hal.types import Health
+
+# airframe -> (controller factory, allocator factory), "module:attr", imported lazily
+AIRFRAMES: dict[str, tuple[str, str]] = {
+    "mcr": ("firmware.control.backstepping:McrBacksteppingController",
+            "firmware.allocation.mcr:make_allocator"),
+    "quad_x": ("firmware.control.quad_sosm:make_controller",
+               "firmware.allocation.quad_x:make_allocator"),
+}
+
+
+class Event:
+    """EVENT record codes (arg in the record's ``arg``)."""
+
+    MODE = 1  # arg = new mode
+    COMMAND_RESULT = 2  # arg = command id * 100 + Result
+    PARAM_REFUSED = 3  # arg = index of the parameter
+    PARAM_SET = 4  # arg = index of the parameter
+    SENSOR_REJECTED = 5  # arg = count
+    ESTIMATOR_READY = 6
+
+
+def _load(ref: str):  # type: ignore[no-untyped-def]
+    module, attr = ref.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def make_estimator(params: ParamTable, nominal_dt: float):  # type: ignore[no-untyped-def]
+    """The estimator of this build (the first complementary filter)."""
+    from estimators.complementary import ComplementaryEstimator
+
+    est = ComplementaryEstimator(
+        nominal_dt=nominal_dt,
+        kp_acc=params["EST_KP_ACC"],
+        ki_acc=params["EST_KI_ACC"],
+        kp_acc_fly=params["EST_KP_ACC_FLY"],
+        kp_mag=params["EST_KP_MAG"],
+        pos_wc=params["EST_POS_WC"],
+        baro_wc=params["EST_BARO_WC"],
+        init_samples=int(params["EST_INIT_N"]),
+    )
+    est.mag_decl = params["EST_MAG_DECL"]
+    return est
+
+
+class FlightLoop:
+    """One vehicle's firmware. ``tick()`` runs one period."""
+
+    def __init__(
+        self,
+        hal: Hal,
+        vehicle: Vehicle,
+        params: ParamTable,
+        out_ring: RingWriter | None = None,
+        in_ring: RingReader | None = None,
+    ) -> None:
+        try:
+            ctrl_ref, alloc_ref = AIRFRAMES[vehicle.airframe]
+        except KeyError:
+            raise ConfigError(f"no controller for airframe {vehicle.airframe!r}") from None
+        self.hal = hal
+        self.vehicle = vehicle
+        self.params = params
+        self.rate_hz = int(params["LOOP_RATE_HZ"])
+        self.dt = 1.0 / self.rate_hz
+        self.estimator = make_estimator(params, self.dt)
+        self.controller = _load(ctrl_ref)(vehicle, params)
+        self.allocator = _load(alloc_ref)(vehicle, params)
+        self.modes = ModeMachine()
+        self.est = EstimatorState()
+        self.sp = Setpoint()
+        self.ctrl = ControlOutput()
+        self.act = ActuatorCommand()
+        self.out = out_ring
+        self.inp = in_ring
+        self.tick_count = 0
+        self.t0_ns = -1
+        self.seq = 0
+        self._zeros = [0.0] * 4
+        self._spec = {k: s.struct for k, s in SPECS.items()}
+        self._idle = float(params["MOT_IDLE_FRAC"])
+        self.reject_count = 0
+        self.last_result = Result.UNCHANGED
+        params.subscribe(self._on_param)
+
+    # -- parameters and commands -------------------------------------------------------
+    def _on_param(self, name: str, value: float | int) -> None:
+        if name.startswith("BS_") or name.startswith("QSM_"):
+            self.controller.configure(self.params)
+        elif name == "MOT_IDLE_FRAC":
+            self._idle = float(value)
+
+    def _event(self, now: int, code: int, severity: int, arg: float) -> None:
+        if self.out is not None:
+            self.seq = (self.seq + 1) & 0xFFFF
+            self.out.write(self._spec[Kind.EVENT], Kind.EVENT, self.seq, now, code, severity, arg)
+
+    def prearm_ok(self) -> bool:
+        """Pre-arm checks: estimator initialised, IMU healthy, vehicle still."""
+        e = self.estimator
+        if not e.initialised or self.hal.imu.health() != Health.OK:
+            return False
+        w = self.est
+        rate = math.sqrt(w.rate_x_rad_s ** 2 + w.rate_y_rad_s ** 2 + w.rate_z_rad_s ** 2)
+        return rate < 0.1
+
+    def command(self, cmd: int, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
+                p4: float = 0.0, now_ns: int | None = None) -> Result:
+        """Apply one command (from the in-ring or directly in lockstep scenarios)."""
+        now = self.hal.clock.monotonic_ns() if now_ns is None else now_ns
+        modes = self.modes
+        if cmd == CommandId.ARM:
+            res = modes.arm(now, self.prearm_ok(), force=p1 == 1.0)
+        elif cmd == CommandId.DISARM:
+            res = modes.disarm(now, force=p1 == 1.0)
+        elif cmd == CommandId.TAKEOFF:
+            res = modes.takeoff(now)
+            if res == Result.ACCEPTED:
+                self.hold_here()
+                if p1 > 0.0:
+                    self.sp.pos_d_m = self.est.pos_d_m - p1
+        elif cmd == CommandId.LAND:
+            res = modes.land(now)
+        elif cmd == CommandId.SET_POSITION:
+            if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(p3)):
+                res = Result.DENIED
+            else:
+                self.sp.pos_n_m, self.sp.pos_e_m, self.sp.pos_d_m = p1, p2, p3
+                if math.isfinite(p4):
+                    self.sp.yaw_rad = p4
+                res = Result.ACCEPTED
+        elif cmd == CommandId.HOLD:
+            self.hold_here()
+            res = Result.ACCEPTED
+        else:
+            res = Result.DENIED
+        if res == Result.ACCEPTED and cmd in (CommandId.ARM, CommandId.DISARM,
+                                               CommandId.TAKEOFF, CommandId.LAND):
+            self._event(now, Event.MODE, 0, float(modes.mode))
+        self._event(now, Event.COMMAND_RESULT, 0, float(int(cmd) * 100 + int(res)))
+        self.last_result = res
+        return res
+
+    def hold_here(self) -> None:
+        """Setpoint = current estimated position and heading, zero derivatives."""
+        sp, e = self.sp, self.est
+        for name in Setpoint.__slots__:
+            setattr(sp, name, 0.0)
+        sp.pos_n_m, sp.pos_e_m, sp.pos_d_m = e.pos_n_m, e.pos_e_m, e.pos_d_m
+        sp.yaw_rad = e.yaw_rad
+
+    def _drain(self, now: int) -> None:
+        inp = self.inp
+        if inp is None:
+            return
+        while True:
+            data = inp.read()
+            if data is None:
+                return
+            kind = int.from_bytes(data[0:2], "little")
+            if kind == Kind.COMMAND:
+                _, _, _, cmd, p1, p2, p3, p4, _, _, _ = self._spec[Kind.COMMAND].unpack_from(data)
+                self.command(cmd, p1, p2, p3, p4, now)
+            elif kind == Kind.PARAM_SET:
+                _, _, _, raw, value = self._spec[Kind.PARAM_SET].unpack_from(data)
+                name = raw.rstrip(b"\0").decode("ascii", "replace")
+                try:
+                    self.params.set(name, value)
+                    self._event(now, Event.PARAM_SET, 0, float(self.params.index_of(name)))
+                except ParamError:
+                    idx = self.params.index_of(name) if name in self.params else -1
+                    self._event(now, Event.PARAM_REFUSED, 1, float(idx))
+
+    # -- the tick ----------------------------------------------------------------------
+    def tick(self) -> None:
+        hal = self.hal
+        now = hal.clock.monotonic_ns()
+        if self.t0_ns < 0:
+            self.t0_ns = now
+        self._drain(now)
+        est = self.estimator
+        out = self.out
+        spec = self._spec
+        s = hal.imu.read()
+        if s is not None:
+            est.update_imu(s)
+            if out is not None:
+                self.seq = (self.seq + 1) & 0xFFFF
+                out.write(spec[Kind.IMU], Kind.IMU, self.seq, s.timestamp_ns, s.device_id,
+                          s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s, s.accel_x_m_s2,
+                          s.accel_y_m_s2, s.accel_z_m_s2, s.temperature_c)
+        if hal.mag is not None:
+            m = hal.mag.read()
+            if m is not None:
+                est.update_mag(m)
+                if out is not None:
+                    self.seq = (self.seq + 1) & 0xFFFF
+                    out.write(spec[Kind.MAG], Kind.MAG, self.seq, m.timestamp_ns, m.device_id,
+                              m.x_gauss, m.y_gauss, m.z_gauss)
+        if hal.baro is not None:
+            b = hal.baro.read()
+            if b is not None:
+                est.update_baro(b)
+                if out is not None:
+                    self.seq = (self.seq + 1) & 0xFFFF
+                    out.write(spec[Kind.BARO], Kind.BARO, self.seq, b.timestamp_ns, b.device_id,
+                              b.pressure_pa, b.temperature_c)
+        if hal.position is not None:
+            f = hal.position.read()
+            if f is not None:
+                est.update_position(f)
+                if out is not None:
+                    self.seq = (self.seq + 1) & 0xFFFF
+                    out.write(spec[Kind.POSITION], Kind.POSITION, self.seq, f.timestamp_ns,
+                              f.device_id, f.received_ns, f.north_m, f.east_m, f.down_m,
+                              f.std_m, f.vel_north_m_s, f.vel_east_m_s, f.vel_down_m_s)
+        mode = self.modes.mode
+        est.flying = mode == Mode.FLYING or mode == Mode.LANDING
+        st = self.est
+        est.output(st)
+        act, ctrl = self.act, self.ctrl
+        if mode == Mode.FLYING or mode == Mode.LANDING:
+            if mode == Mode.LANDING:
+                self._landing_setpoint(now)
+            t_s = (now - self.t0_ns) * 1e-9
+            self.controller.update(st, self.sp, t_s, self.dt, ctrl)
+            self.allocator.allocate(ctrl, act)
+            hal.escs.write(act.motors, True)
+            if hal.servos is not None:
+                hal.servos.write(act.servos)
+        elif mode == Mode.ARMED:
+            idle = self._idle
+            m_ = act.motors
+            for i in range(len(m_)):
+                m_[i] = idle
+            sv = act.servos
+            for i in range(len(sv)):
+                sv[i] = 0.0
+            act.sat_flags = 0
+            hal.escs.write(m_, True)
+            if hal.servos is not None:
+                hal.servos.write(sv)
+        else:
+            m_ = act.motors
+            for i in range(len(m_)):
+                m_[i] = 0.0
+            hal.escs.write(m_, False)
+            if hal.servos is not None:
+                sv = act.servos
+                for i in range(len(sv)):
+                    sv[i] = 0.0
+                hal.servos.write(sv)
+        if out is not None:
+            self._telemetry(now, int(mode))
+        self.tick_count += 1
+
+    def _landing_setpoint(self, now: int) -> None:
+        """Descend at 0.5 m/s; touchdown when the vehicle stops descending near the ground."""
+        sp, st = self.sp, self.est
+        sp.vel_d_m_s = 0.5
+        sp.pos_d_m = st.pos_d_m + 0.25  # keep the position error constant: steady descent
+        if abs(st.vel_d_m_s) < 0.05 and self.ctrl.thrust_n < 0.7 * 9.8 * self.vehicle.mass.mass_kg:
+            self.modes.landed(now)
+            self._event(now, Event.MODE, 0, float(self.modes.mode))
+
+    def _telemetry(self, now: int, mode: int) -> None:
+        st, sp, c, a = self.est, self.sp, self.ctrl, self.act
+        it = c.internals
+        mo, sv = a.motors, a.servos
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.out.write(  # type: ignore[union-attr]
+            self._spec[Kind.TELEMETRY], Kind.TELEMETRY, self.seq, now, mode, a.sat_flags,
+            st.flags, st.q_w, st.q_x, st.q_y, st.q_z, st.rate_x_rad_s, st.rate_y_rad_s,
+            st.rate_z_rad_s, st.pos_n_m, st.pos_e_m, st.pos_d_m, st.vel_n_m_s, st.vel_e_m_s,
+            st.vel_d_m_s, sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad, c.thrust_n,
+            c.tau_x_nm, c.tau_y_nm, c.tau_z_nm, mo[0], mo[1],
+            mo[2] if len(mo) > 2 else 0.0, mo[3] if len(mo) > 3 else 0.0,
+            sv[0], sv[1], sv[2] if len(sv) > 2 else 0.0, sv[3] if len(sv) > 3 else 0.0,
+            it[0], it[1], it[2], it[3], it[4], it[5], it[6], it[7], it[8], it[9], it[10],
+            it[11], it[12], it[13], it[14], it[15],
+        )

@@ -1,0 +1,78 @@
+"""Declarations of every parameter of the stack (the one table).
+
+Modules of other areas declare their own ``PARAMS`` tuples; :func:`all_params` gathers
+them, so names stay unique and each area owns its declarations.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+
+from firmware.params import ParamDef, ParamFlag, ParamTable
+
+P = ParamFlag.PERSISTENT
+RB = ParamFlag.PERSISTENT | ParamFlag.REBOOT
+DEG = math.pi / 180.0
+
+CORE_PARAMS: tuple[ParamDef, ...] = (
+    ParamDef("LOOP_RATE_HZ", int, 500, 50, 2000, "Hz", "Fixed rate of the flight loop", RB),
+    # MCR backstepping (mcr-coaxial-helicopter.md sec. 3). The virtual controls of eqs. 19-22
+    # have unit gains, so the error dynamics decay at 1/s whatever k_i; the k_i set the
+    # coupling through the ratios k1/k2, k2/k3, k3/k4 (equal gains: poles -1 +- 0.62j,
+    # -1 +- 1.62j). k = (16, 4, 1, 1) was chosen on the hover-recovery scenario (settling
+    # 2.7 s against 4.8 s for (4, 1, 1, 1) and 8-9 s for equal gains; seeds 0-2).
+    ParamDef("BS_LON_K1", float, 16.0, 1e-3, 1e3, "", "Longitudinal backstepping k1 (eq. 18)", P),
+    ParamDef("BS_LON_K2", float, 4.0, 1e-3, 1e3, "", "Longitudinal backstepping k2", P),
+    ParamDef("BS_LON_K3", float, 1.0, 1e-3, 1e3, "", "Longitudinal backstepping k3 (eq. 20)", P),
+    ParamDef("BS_LON_K4", float, 1.0, 1e-3, 1e3, "", "Longitudinal backstepping k4 (eq. 21)", P),
+    ParamDef("BS_LAT_K1", float, 16.0, 1e-3, 1e3, "", "Lateral backstepping k1 (eq. 26)", P),
+    ParamDef("BS_LAT_K2", float, 4.0, 1e-3, 1e3, "", "Lateral backstepping k2", P),
+    ParamDef("BS_LAT_K3", float, 1.0, 1e-3, 1e3, "", "Lateral backstepping k3", P),
+    ParamDef("BS_LAT_K4", float, 1.0, 1e-3, 1e3, "", "Lateral backstepping k4", P),
+    ParamDef("BS_KZ1", float, 4.0, 0.01, 100.0, "1/s^2", "Altitude gain k_z1 (eq. 14)", P),
+    ParamDef("BS_KZ2", float, 4.0, 0.01, 100.0, "1/s", "Altitude damping k_z2 (eq. 14)", P),
+    ParamDef("BS_KPSI1", float, 16.0, 0.01, 400.0, "1/s^2", "Yaw gain k_psi1 (eq. 27)", P),
+    ParamDef("BS_KPSI2", float, 8.0, 0.01, 100.0, "1/s", "Yaw damping k_psi2 (eq. 27)", P),
+    ParamDef("BS_MAX_TILT", float, 0.6, 0.05, 1.2, "rad", "Tilt limit of the MCR controller", P),
+    # first estimator (estimators/complementary.py)
+    ParamDef("EST_KP_ACC", float, 0.3, 0.0, 10.0, "rad/s", "Attitude accel correction gain", P),
+    ParamDef("EST_KP_ACC_FLY", float, 0.02, 0.0, 10.0, "rad/s",
+             "Attitude accel correction gain in flight (specific force is not gravity)", P),
+    ParamDef("EST_KI_ACC", float, 0.02, 0.0, 1.0, "rad/s^2", "Gyro bias integral gain", P),
+    ParamDef("EST_KP_MAG", float, 0.5, 0.0, 10.0, "rad/s", "Heading correction gain", P),
+    ParamDef("EST_POS_WC", float, 4.0, 0.1, 50.0, "rad/s", "Position fix filter bandwidth", P),
+    ParamDef("EST_BARO_WC", float, 0.8, 0.05, 10.0, "rad/s", "Baro altitude filter bandwidth", P),
+    ParamDef("EST_MAG_DECL", float, 0.8 * DEG, -math.pi, math.pi, "rad",
+             "Magnetic declination (Compiegne, WMM2010: +0.8 deg)", P),
+    ParamDef("EST_INIT_N", int, 100, 10, 5000, "samples", "IMU samples averaged at start", P),
+    # modes
+    ParamDef("MOT_IDLE_FRAC", float, 0.15, 0.0, 0.5, "", "Rotor idle speed / max when armed", P),
+)
+
+# Other areas' declarations, imported if present (module, attribute)
+_EXTRA = (
+    "estimators.params",
+    "firmware.quad_params",
+    "firmware.mavlink_params",
+    "firmware.rt_params",
+    "firmware.log_params",
+)
+
+
+def all_params() -> tuple[ParamDef, ...]:
+    defs = list(CORE_PARAMS)
+    for name in _EXTRA:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue
+            raise
+        defs.extend(getattr(module, "PARAMS", ()))
+    return tuple(defs)
+
+
+def default_table() -> ParamTable:
+    """A parameter table of every declared parameter at its default."""
+    return ParamTable(all_params())

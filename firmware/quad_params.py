@@ -1,0 +1,68 @@
+"""Parameters of the quadrotor SOSM controller (aerial-grasping-quadrotors.md §5, Table 3).
+
+Vehicle-independent gains default to Table 3 exactly: alpha, gamma, k, s(t0) and t_b of the
+attitude and position loops, and the position K_d. The attitude K_d of Table 3 (10 N m s/rad)
+is not usable on a real 0.68 kg vehicle: with J = 0.007 kg m^2 it puts the rate-loop pole at
+K_d/J = 1430 rad/s, beyond the 500 Hz loop (discrete stability needs K_d dt / J < 2) and the
+18 ms motor lag, and 0.1 rad/s of rate error would already ask 1 N m, more than the rotors
+give (about 0.9 N m at hover). Its default here is K_d = 40 J (rate pole 40 rad/s, under
+the motor bandwidth 1/0.0177 = 56 rad/s); ``QSM_ATT_KD_XY = 10`` reproduces the paper's value
+(see docs in firmware/control/quad_sosm.py and the report of issue 8).
+"""
+
+from __future__ import annotations
+
+from firmware.params import ParamDef, ParamFlag
+
+P = ParamFlag.PERSISTENT
+
+PARAMS: tuple[ParamDef, ...] = (
+    # attitude, §5.1 (Table 3 left column)
+    ParamDef("QSM_ATT_KD_XY", float, 0.28, 1e-4, 100.0, "N m s/rad",
+             "Attitude K_d roll/pitch (eq. 22); Table 3: 10", P),
+    ParamDef("QSM_ATT_KD_Z", float, 0.48, 1e-4, 100.0, "N m s/rad",
+             "Attitude K_d yaw (eq. 22); Table 3: 10", P),
+    ParamDef("QSM_ATT_GAMMA", float, 1.0, 0.0, 1e3, "rad/s^2",
+             "Attitude gamma (eq. 13, 19); Table 3: 1", P),
+    ParamDef("QSM_ATT_ALPHA", float, 25.0, 0.01, 1e3, "1/s",
+             "Attitude alpha (eq. 13, 15); Table 3: 25", P),
+    ParamDef("QSM_ATT_K", float, 5.0, 0.0, 1e3, "1/s", "Attitude k of S_d (eq. 16); Table 3: 5", P),
+    ParamDef("QSM_ATT_SIG0", float, 0.0, -10.0, 10.0, "rad/s",
+             "Attitude sigma(t0); Table 3: 0", P),
+    ParamDef("QSM_ATT_TB", float, 0.5, 0.0, 60.0, "s",
+             "Attitude TBG convergence time t_b (eq. 44), 0 = off; Table 3: 0.5", P),
+    ParamDef("QSM_ATT_QBODY", int, 0, 0, 1, "",
+             "Attitude error: 0 = q (x) q_d^* (eq. 17), 1 = q_d^* (x) q (body frame)", P),
+    ParamDef("QSM_ATT_BL", float, 0.0, 0.0, 100.0, "rad/s",
+             "Attitude boundary layer: sgn(S_q) -> sat(S_q/BL); 0 = paper's sgn", P),
+    # position, §5.2 (Table 3 right column)
+    ParamDef("QSM_POS_KD_XY", float, 26.0, 1e-3, 1e3, "N s/m",
+             "Position K_d north/east (eq. 36); Table 3: 26", P),
+    ParamDef("QSM_POS_KD_Z", float, 23.0, 1e-3, 1e3, "N s/m",
+             "Position K_d down (eq. 36); Table 3: 23", P),
+    ParamDef("QSM_POS_GAM_XY", float, 0.25, 0.0, 1e3, "m/s^2",
+             "Position gamma north/east (eq. 27, 32); Table 3: 0.25", P),
+    ParamDef("QSM_POS_GAM_Z", float, 0.8, 1e-3, 1e3, "m/s^2",
+             "Position gamma down (eq. 27, 32); Table 3: 0.8", P),
+    ParamDef("QSM_POS_ALPHA", float, 11.0, 0.01, 1e3, "1/s",
+             "Position alpha (eq. 27, 30); Table 3: 11", P),
+    ParamDef("QSM_POS_K", float, 5.0, 0.0, 1e3, "1/s", "Position k of S_d (eq. 31); Table 3: 5", P),
+    ParamDef("QSM_POS_SIG0", float, -0.0089, -10.0, 10.0, "m/s",
+             "Position sigma(t0); Table 3: -0.0089", P),
+    ParamDef("QSM_POS_TB", float, 1.88, 0.0, 60.0, "s",
+             "Position TBG convergence time t_b, 0 = off; Table 3: 1.88", P),
+    ParamDef("QSM_POS_BL", float, 0.0, 0.0, 100.0, "m/s",
+             "Position boundary layer: sgn(S_q) -> sat(S_q/BL); 0 = paper's sgn", P),
+    ParamDef("QSM_ACC_FF", int, 1, 0, 1, "",
+             "Feed the setpoint acceleration/jerk forward with the vehicle mass (0 = paper)", P),
+    ParamDef("QSM_HOVER_PRE", int, 1, 0, 1, "",
+             "Preload sigma_z with the hover thrust m g (0 = paper: start from s(t0))", P),
+    ParamDef("QSM_UDOT_MODE", int, 1, 0, 2, "",
+             "u' in eqs. 40-42: 0 paper K_d gamma sgn(S_q), 1 equivalent (filtered), 2 none", P),
+    ParamDef("QSM_UDOT_TAU", float, 0.05, 1e-3, 5.0, "s",
+             "Time constant of the equivalent sgn(S_q) (QSM_UDOT_MODE 1)", P),
+    ParamDef("QSM_TILT_MAX", float, 0.7, 0.05, 1.4, "rad", "Tilt limit of the thrust vector u", P),
+    # time-base generator, §5.3
+    ParamDef("QSM_TBG_EPS", float, 0.05, 0.0, 0.99, "", "TBG epsilon (rho0 = 1 + eps, eq. 44)", P),
+    ParamDef("QSM_TBG_DELTA", float, 0.01, 1e-6, 0.99, "", "TBG delta (eq. 44)", P),
+)

@@ -1,0 +1,266 @@
+"""The SIL HAL backend: the dynamics model behind the HAL interfaces.
+
+:class:`SilBackend` owns a vehicle model, its sensor and actuator models, and one HAL
+device object per role. The firmware sees only the :class:`hal.interfaces.Hal` it returns
+(no access to the true state). ``step()`` advances the world by one loop period: actuator
+dynamics and physics at the physics rate, sensors at their own rates, sample timestamps in
+integer ns of simulated time. In lockstep the runner alternates ``backend.step()`` and
+``loop.tick()``; in real time the executive paces the same calls against the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from firmware.airframe import Vehicle
+from firmware.errors import ConfigError
+from hal.interfaces import Hal
+from hal.types import BaroSample, EscStatus, Health, ImuSample, MagSample, PositionSample
+from sil.actuators import EscModel, ServoModel
+from sil.mcr_dynamics import McrDynamics
+from sil.sensors import (
+    BaroModel,
+    BaroSpec,
+    ImuModel,
+    ImuSpec,
+    MagModel,
+    MagSpec,
+    PositionModel,
+    PositionSpec,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class SilOptions:
+    loop_hz: int = 500
+    physics_hz: int = 500
+    seed: int = 0
+    imu: ImuSpec = field(default_factory=ImuSpec)
+    mag: MagSpec = field(default_factory=MagSpec)
+    baro: BaroSpec = field(default_factory=BaroSpec)
+    position: PositionSpec | None = field(default_factory=PositionSpec)
+    ground: bool = False
+
+
+class SimClock:
+    __slots__ = ("backend",)
+
+    def __init__(self, backend: SilBackend) -> None:
+        self.backend = backend
+
+    def monotonic_ns(self) -> int:
+        return self.backend.t_ns
+
+
+class _Polled:
+    """A device returning each new sample of its model once."""
+
+    __slots__ = ("fresh", "healthy")
+
+    def __init__(self) -> None:
+        self.fresh = None
+        self.healthy = Health.OK
+
+    def read(self):  # type: ignore[no-untyped-def]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+    def health(self) -> Health:
+        return self.healthy
+
+
+class SimImu(_Polled):
+    def read(self) -> ImuSample | None:  # type: ignore[override]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+
+class SimMag(_Polled):
+    def read(self) -> MagSample | None:  # type: ignore[override]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+
+class SimBaro(_Polled):
+    def read(self) -> BaroSample | None:  # type: ignore[override]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+
+class SimPosition(_Polled):
+    def read(self) -> PositionSample | None:  # type: ignore[override]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+
+class SimServos:
+    """Aileron servos: channel 0 = roll pair, channel 1 = pitch pair (rad)."""
+
+    __slots__ = ("models",)
+
+    def __init__(self, models: list[ServoModel]) -> None:
+        self.models = models
+
+    def write(self, deflections_rad: Sequence[float]) -> None:
+        for model, d in zip(self.models, deflections_rad, strict=False):
+            model.command(d if d == d else 0.0)  # NaN -> neutral
+
+    def safe(self) -> None:
+        for model in self.models:
+            model.command(0.0)
+
+    def health(self) -> Health:
+        return Health.OK
+
+
+class SimEscs:
+    """ESCs: channel 0 = upper rotor, 1 = lower rotor (throttle 0..1)."""
+
+    __slots__ = ("models", "model", "_status", "armed")
+
+    def __init__(self, models: list[EscModel], dyn: McrDynamics) -> None:
+        self.models = models
+        self.model = dyn
+        self.armed = False
+        self._status: list[EscStatus] = []
+
+    def write(self, throttle: Sequence[float], armed: bool) -> None:
+        self.armed = armed
+        for model, t in zip(self.models, throttle, strict=False):
+            model.command(t, armed)
+
+    def safe(self) -> None:
+        self.armed = False
+        for model in self.models:
+            model.command(0.0, False)
+
+    def status(self) -> Sequence[EscStatus]:
+        d = self.model
+        t = int(d.t_s * 1e9)
+        to_rpm = 60.0 / (2.0 * math.pi)
+        return (
+            EscStatus(t, 0, d.w1 * to_rpm, 11.1, 0.0, 25.0, 0),
+            EscStatus(t, 1, d.w2 * to_rpm, 11.1, 0.0, 25.0, 0),
+        )
+
+    def health(self) -> Health:
+        return Health.OK
+
+
+class SilBackend:
+    """One simulated MCR vehicle behind the HAL."""
+
+    def __init__(self, vehicle: Vehicle, options: SilOptions | None = None) -> None:
+        opts = options or SilOptions()
+        if opts.loop_hz <= 0 or opts.physics_hz < opts.loop_hz:
+            raise ConfigError("physics rate must be >= loop rate > 0")
+        if opts.physics_hz % opts.loop_hz:
+            raise ConfigError("physics rate must be an integer multiple of the loop rate")
+        if vehicle.airframe != "mcr":
+            raise ConfigError(f"SilBackend simulates airframe 'mcr', not {vehicle.airframe!r}")
+        assert vehicle.servo is not None and vehicle.fins is not None
+        self.vehicle = vehicle
+        self.options = opts
+        self.substeps = opts.physics_hz // opts.loop_hz
+        self.h = 1.0 / opts.physics_hz
+        self.h_ns = 1_000_000_000 // opts.physics_hz
+        self.period_ns = self.h_ns * self.substeps
+        self.t_ns = 0
+        self.model = McrDynamics(vehicle)
+        self.model.ground_enabled = opts.ground
+        seed = opts.seed
+        self.imu_model = ImuModel(opts.imu, self.model, seed)
+        self.mag_model = MagModel(opts.mag, self.model, seed)
+        self.baro_model = BaroModel(opts.baro, self.model, seed)
+        self.pos_model = PositionModel(opts.position, self.model, seed) if opts.position else None
+        lim = vehicle.fins.max_deflection_rad
+        self.servo_models = [ServoModel(vehicle.servo, lim, self.h) for _ in range(2)]
+        self.esc_models = [EscModel(vehicle.esc, vehicle.rotor.max_speed_rad_s) for _ in range(2)]
+        self._next = [0, 0, 0, 0]
+        self._period = [
+            int(round(1e9 / opts.imu.rate_hz)),
+            int(round(1e9 / opts.mag.rate_hz)),
+            int(round(1e9 / opts.baro.rate_hz)),
+            int(round(1e9 / opts.position.rate_hz)) if opts.position else 0,
+        ]
+        self.held = False  # carried by the launcher: the body does not move
+        self.imu = SimImu()
+        self.mag = SimMag()
+        self.baro = SimBaro()
+        self.position = SimPosition()
+        self.servos = SimServos(self.servo_models)
+        self.escs = SimEscs(self.esc_models, self.model)
+        self.hal = Hal(
+            clock=SimClock(self),
+            imu=self.imu,
+            mag=self.mag,
+            baro=self.baro,
+            position=self.position if self.pos_model else None,
+            servos=self.servos,
+            escs=self.escs,
+            name="sil",
+        )
+
+    def step(self) -> None:
+        """Advance one loop period: actuators and physics, then sample the sensors."""
+        m = self.model
+        s0, s1 = self.servo_models
+        e0, e1 = self.esc_models
+        h, h_ns = self.h, self.h_ns
+        for _ in range(self.substeps):
+            s0.step()
+            s1.step()
+            m.d_roll = s0.position
+            m.d_pitch = s1.position
+            m.w1_cmd = e0.w_cmd
+            m.w2_cmd = e1.w_cmd
+            if self.held:
+                self._hold_step(h)
+            else:
+                m.step(h)
+            self.t_ns += h_ns
+        self._sample()
+
+    def _hold_step(self, h: float) -> None:
+        """Held by the carrier: rotors spin, the body stays put, accel reads gravity."""
+        m = self.model
+        a = math.exp(-h / m.tau_m)
+        m.w1 = m.w1_cmd + (m.w1 - m.w1_cmd) * a
+        m.w2 = m.w2_cmd + (m.w2 - m.w2_cmd) * a
+        m.vn = m.ve = m.vd = 0.0
+        m.p = m.q = m.r = 0.0
+        m.sf_x, m.sf_y, m.sf_z = m._gravity_body_neg()
+        m.t_s += h
+
+    def _sample(self) -> None:
+        t = self.t_ns
+        nxt, per = self._next, self._period
+        if t >= nxt[0]:
+            self.imu.fresh = self.imu_model.sample(t)
+            nxt[0] += per[0]
+        if t >= nxt[1]:
+            self.mag.fresh = self.mag_model.sample(t)
+            nxt[1] += per[1]
+        if t >= nxt[2]:
+            self.baro.fresh = self.baro_model.sample(t)
+            nxt[2] += per[2]
+        pm = self.pos_model
+        if pm is not None:
+            if t >= nxt[3]:
+                pm.measure(t)
+                nxt[3] += per[3]
+            fix = pm.deliver(t)
+            if fix is not None:
+                self.position.fresh = fix
+
+
+def create_backend(vehicle: Vehicle, options: SilOptions | None = None) -> SilBackend:
+    """Registry factory (hal.registry BACKENDS['sil'])."""
+    return SilBackend(vehicle, options)

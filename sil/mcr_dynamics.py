@@ -1,0 +1,269 @@
+"""Rigid-body model of the MCR UAV (``mcr-coaxial-helicopter.md`` §2.2), NED/FRD.
+
+Newton-Euler equations (eqs. 1-4) with the forces and moments of §2.2.1-2.2.3:
+
+* thrust ``T_c = T1 + T2`` (§2.2.1), ``T_i = k_t w_i^2``, along ``+z_B`` of the paper's FLU
+  body, i.e. along ``-z`` of FRD;
+* prop-wash induced velocity ``v_h = sqrt(T_c / (2 rho A))`` (eq. 8) flowing over the fins;
+* aerodynamic forces of eq. 9 on the two aileron pairs: ``L = 1/2 rho V^2 S C_L`` with the
+  finite-wing lift slope of the vehicle file; at hover (``V = v_h``, no body motion) the
+  force reduces to eq. 9 exactly. The local flow adds the fin's own velocity (body velocity
+  plus ``Omega x r_fin``), which gives the aerodynamic damping moments ``L_bar, M_bar`` and
+  the drag/side force on translation; drag ``D`` of eq. 9 (profile + induced) acts along the
+  flow (``A_z = T_c - D`` at hover);
+* gravity; gyroscopic rotor moments ``Gamma_gyro`` (§2.2.2), written as ``-Omega x h_r`` with
+  the rotors' angular momentum ``h_r`` (reduces to the paper's expression after the frame
+  mapping of :mod:`hal.frames`); yaw reaction torques ``tau_Mi = -s_i (k_q w_i^2 + I_r w_i')``;
+* fuselage drag ``-1/2 rho CdA |v| v``.
+
+The state is integrated with fixed-step RK4; rotor speeds follow a first-order lag to their
+commanded speeds inside the same RK4 step, servo deflections are held over a step (their
+dynamics are in :mod:`sil.actuators`). Attitude is a unit quaternion (body FRD -> NED),
+renormalised after each step. Everything is plain floats: at 500 Hz one step costs tens of
+microseconds, which numpy's per-call overhead would multiply (ARCHITECTURE.md).
+
+Mapping to the paper (hal/frames.py): the pitch pair's lift ``L`` acts along ``-x`` of the
+paper's body when ``A_x = -L``; here the pitch pair force is along ``x`` FRD and a positive
+deflection gives a positive (nose-up, FRD) pitch moment ``tau_y = l_r F_x`` because the fins
+sit ``l_r`` below the CG. The roll pair force is along ``y`` FRD, and a positive roll
+deflection gives a positive roll moment ``tau_x = -l_r F_y``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from firmware.airframe import Vehicle
+
+
+class McrDynamics:
+    """Truth model of one MCR vehicle. All state public, SI units, NED/FRD."""
+
+    __slots__ = (
+        "m", "ixx", "iyy", "izz", "kt", "kq", "ir", "tau_m", "s1", "s2", "rho", "g",
+        "area", "half_rho", "fin_s", "fin_a", "fin_stall", "fin_cd0", "fin_k", "lr",
+        "cda_xy", "cda_z", "wmax",
+        "pn", "pe", "pd", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "p", "q", "r", "w1", "w2",
+        "w1_cmd", "w2_cmd", "d_roll", "d_pitch", "t_s",
+        "sf_x", "sf_y", "sf_z", "ground_enabled", "ground_d", "on_ground",
+        "ext_fn", "ext_fe", "ext_fd",
+    )
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        if vehicle.fins is None:
+            raise ValueError("McrDynamics needs a vehicle file with [fins]")
+        mp, ro, fi, env = vehicle.mass, vehicle.rotor, vehicle.fins, vehicle.environment
+        self.m = mp.mass_kg
+        self.ixx, self.iyy, self.izz = mp.inertia_xx_kg_m2, mp.inertia_yy_kg_m2, mp.inertia_zz_kg_m2
+        self.kt = ro.thrust_coeff_n_per_rad_s2
+        self.kq = ro.torque_coeff_nm_per_rad_s2
+        self.ir = ro.inertia_kg_m2
+        self.tau_m = ro.time_constant_s
+        self.wmax = ro.max_speed_rad_s
+        self.s1 = float(ro.spin_upper)
+        self.s2 = -float(ro.spin_upper)
+        self.rho = env.air_density_kg_m3
+        self.g = env.gravity_m_s2
+        self.area = ro.disc_area_m2
+        self.half_rho = 0.5 * self.rho
+        self.fin_s = fi.area_m2
+        self.fin_a = fi.lift_slope_per_rad
+        self.fin_stall = fi.stall_angle_rad
+        self.fin_cd0 = fi.cd0
+        self.fin_k = 1.0 / (math.pi * fi.oswald * fi.aspect_ratio)
+        self.lr = fi.lever_arm_m
+        self.cda_xy = vehicle.body.drag_area_xy_m2
+        self.cda_z = vehicle.body.drag_area_z_m2
+        self.pn = self.pe = self.pd = 0.0
+        self.vn = self.ve = self.vd = 0.0
+        self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
+        self.p = self.q = self.r = 0.0
+        self.w1 = self.w2 = 0.0
+        self.w1_cmd = self.w2_cmd = 0.0
+        self.d_roll = self.d_pitch = 0.0
+        self.t_s = 0.0
+        self.sf_x = self.sf_y = 0.0
+        self.sf_z = -self.g
+        self.ground_enabled = False
+        self.ground_d = 0.0  # NED down coordinate of the ground plane, m
+        self.on_ground = False
+        self.ext_fn = self.ext_fe = self.ext_fd = 0.0  # external force (NED, N), e.g. wind
+
+    # -- forces -------------------------------------------------------------------------
+    def _fin(self, ux: float, uz: float, deflection: float) -> tuple[float, float]:
+        """Force (along the lift axis, along z) of one aileron pair in the local flow (ux, uz).
+
+        ``ux`` is the relative air velocity along the pair's lift axis, ``uz`` along body z
+        (the wash). Angle of attack = deflection + flow angle; C_L linear up to stall, flat
+        beyond; C_D = C_D0 + C_L^2 / (pi e A) (+ flat-plate drag past stall).
+        """
+        v2 = ux * ux + uz * uz
+        if v2 < 1e-9:
+            return 0.0, 0.0
+        alpha = deflection + math.atan2(ux, uz)
+        # a flat plate is symmetric: fold reverse flow back into [-pi/2, pi/2]
+        if alpha > 1.5707963267948966:
+            alpha -= math.pi
+        elif alpha < -1.5707963267948966:
+            alpha += math.pi
+        st = self.fin_stall
+        if alpha > st:
+            cl = self.fin_a * st
+            cd = self.fin_cd0 + cl * cl * self.fin_k + 1.2 * math.sin(alpha) ** 2
+        elif alpha < -st:
+            cl = -self.fin_a * st
+            cd = self.fin_cd0 + cl * cl * self.fin_k + 1.2 * math.sin(alpha) ** 2
+        else:
+            cl = self.fin_a * alpha
+            cd = self.fin_cd0 + cl * cl * self.fin_k
+        v = math.sqrt(v2)
+        qs_v = self.half_rho * v2 * self.fin_s / v
+        # lift perpendicular to the flow (uz, -ux)/v, drag along it (ux, uz)/v
+        return qs_v * (cl * uz + cd * ux), qs_v * (-cl * ux + cd * uz)
+
+    def _deriv(
+        self, vn: float, ve: float, vd: float, qw: float, qx: float, qy: float, qz: float,
+        p: float, q: float, r: float, w1: float, w2: float,
+    ) -> tuple[float, ...]:
+        """Time derivative of (pos, vel, quat, rates, rotor speeds) and the specific force."""
+        # rotation body->NED, rows
+        r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r12 = 2.0 * (qx * qy - qw * qz)
+        r13 = 2.0 * (qx * qz + qw * qy)
+        r21 = 2.0 * (qx * qy + qw * qz)
+        r22 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r23 = 2.0 * (qy * qz - qw * qx)
+        r31 = 2.0 * (qx * qz - qw * qy)
+        r32 = 2.0 * (qy * qz + qw * qx)
+        r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        # body velocity (no wind)
+        ub = r11 * vn + r21 * ve + r31 * vd
+        vb = r12 * vn + r22 * ve + r32 * vd
+        wb = r13 * vn + r23 * ve + r33 * vd
+        w1s, w2s = w1 * w1, w2 * w2
+        tc = self.kt * (w1s + w2s)
+        vh = math.sqrt(tc / (2.0 * self.rho * self.area)) if tc > 0.0 else 0.0  # eq. 8
+        lr = self.lr
+        # relative air at the fins (r_fin = (0, 0, lr) FRD): wash +z_B minus fin velocity
+        ax_ = -(ub + q * lr)
+        ay_ = -(vb - p * lr)
+        az_ = vh - wb
+        fpx, fpz = self._fin(ax_, az_, self.d_pitch)
+        fry, frz = self._fin(ay_, az_, -self.d_roll)
+        # fuselage drag
+        vmag = math.sqrt(ub * ub + vb * vb + wb * wb)
+        kd = self.half_rho * vmag
+        fx = fpx - kd * self.cda_xy * ub
+        fy = fry - kd * self.cda_xy * vb
+        fz = fpz + frz - kd * self.cda_z * wb - tc
+        m_inv = 1.0 / self.m
+        # ground contact (penalty spring-damper + viscous friction), NED
+        gn = self.ext_fn
+        ge = self.ext_fe
+        gd = self.ext_fd
+        # specific force in body (what an accelerometer measures)
+        sfx, sfy, sfz = fx * m_inv, fy * m_inv, fz * m_inv
+        an = (r11 * fx + r12 * fy + r13 * fz + gn) * m_inv
+        ae = (r21 * fx + r22 * fy + r23 * fz + ge) * m_inv
+        ad = (r31 * fx + r32 * fy + r33 * fz + gd) * m_inv + self.g
+        # moments: fins at (0, 0, lr): r x F = (-lr Fy, lr Fx, 0)
+        ir = self.ir
+        w1d = (self.w1_cmd - w1) / self.tau_m
+        w2d = (self.w2_cmd - w2) / self.tau_m
+        hz = ir * (self.s1 * w1 + self.s2 * w2)
+        mx = -lr * fry + (-q * hz)
+        my = lr * fpx + (p * hz)
+        mz = -self.s1 * (self.kq * w1s + ir * w1d) - self.s2 * (self.kq * w2s + ir * w2d)
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        pd_ = (mx - (izz - iyy) * q * r) / ixx
+        qd_ = (my - (ixx - izz) * r * p) / iyy
+        rd_ = (mz - (iyy - ixx) * p * q) / izz
+        # quaternion kinematics q' = 1/2 q (x) (0, w)
+        qwd = 0.5 * (-qx * p - qy * q - qz * r)
+        qxd = 0.5 * (qw * p + qy * r - qz * q)
+        qyd = 0.5 * (qw * q - qx * r + qz * p)
+        qzd = 0.5 * (qw * r + qx * q - qy * p)
+        return (an, ae, ad, qwd, qxd, qyd, qzd, pd_, qd_, rd_, w1d, w2d, sfx, sfy, sfz)
+
+    def step(self, h: float) -> None:
+        """Advance the state by ``h`` seconds with RK4 (inputs held over the step)."""
+        vn, ve, vd = self.vn, self.ve, self.vd
+        qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
+        p, q, r, w1, w2 = self.p, self.q, self.r, self.w1, self.w2
+        d = self._deriv
+        k1 = d(vn, ve, vd, qw, qx, qy, qz, p, q, r, w1, w2)
+        hh = 0.5 * h
+        k2 = d(vn + hh * k1[0], ve + hh * k1[1], vd + hh * k1[2], qw + hh * k1[3],
+               qx + hh * k1[4], qy + hh * k1[5], qz + hh * k1[6], p + hh * k1[7],
+               q + hh * k1[8], r + hh * k1[9], w1 + hh * k1[10], w2 + hh * k1[11])
+        k3 = d(vn + hh * k2[0], ve + hh * k2[1], vd + hh * k2[2], qw + hh * k2[3],
+               qx + hh * k2[4], qy + hh * k2[5], qz + hh * k2[6], p + hh * k2[7],
+               q + hh * k2[8], r + hh * k2[9], w1 + hh * k2[10], w2 + hh * k2[11])
+        k4 = d(vn + h * k3[0], ve + h * k3[1], vd + h * k3[2], qw + h * k3[3],
+               qx + h * k3[4], qy + h * k3[5], qz + h * k3[6], p + h * k3[7],
+               q + h * k3[8], r + h * k3[9], w1 + h * k3[10], w2 + h * k3[11])
+        h6 = h / 6.0
+        # position: integrate velocity with the same stages (p' = v)
+        self.pn += h6 * (6.0 * vn + h * (k1[0] + k2[0] + k3[0]))
+        self.pe += h6 * (6.0 * ve + h * (k1[1] + k2[1] + k3[1]))
+        self.pd += h6 * (6.0 * vd + h * (k1[2] + k2[2] + k3[2]))
+        self.vn = vn + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        self.ve = ve + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        self.vd = vd + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        qw += h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        qx += h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+        qy += h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        qz += h6 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
+        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        self.qw, self.qx, self.qy, self.qz = qw * n, qx * n, qy * n, qz * n
+        self.p = p + h6 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
+        self.q = q + h6 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
+        self.r = r + h6 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
+        self.w1 = w1 + h6 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10])
+        self.w2 = w2 + h6 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11])
+        # specific force averaged over the step (RK4 weights), as a DLPF'd accelerometer sees it
+        self.sf_x = (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]) / 6.0
+        self.sf_y = (k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13]) / 6.0
+        self.sf_z = (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]) / 6.0
+        self.t_s += h
+        if self.ground_enabled:
+            self._ground()
+
+    def _ground(self) -> None:
+        """Rigid ground at ``ground_d``: the vehicle rests on it, no bounce, no sinking."""
+        if self.pd >= self.ground_d and self.vd >= 0.0:
+            self.pd = self.ground_d
+            self.vd = 0.0
+            self.vn *= 0.9
+            self.ve *= 0.9
+            self.on_ground = True
+            # resting on the ground: the specific force is the reaction (-g along NED up)
+            self.sf_x, self.sf_y, self.sf_z = self._gravity_body_neg()
+            # landing gear holds the vehicle level and stops rotation
+            self.p = self.q = 0.0
+            self.r *= 0.9
+        else:
+            self.on_ground = False
+
+    def _gravity_body_neg(self) -> tuple[float, float, float]:
+        qw, qx, qy, qz, g = self.qw, self.qx, self.qy, self.qz, self.g
+        # body z-axis components of NED down: third row of R^T = third column... R^T e_d
+        return (-g * 2.0 * (qx * qz - qw * qy), -g * 2.0 * (qy * qz + qw * qx),
+                -g * (1.0 - 2.0 * (qx * qx + qy * qy)))
+
+    # -- helpers -----------------------------------------------------------------------
+    def thrust(self) -> float:
+        """Current total thrust T_c (N)."""
+        return self.kt * (self.w1 * self.w1 + self.w2 * self.w2)
+
+    def set_attitude(self, qw: float, qx: float, qy: float, qz: float) -> None:
+        self.qw, self.qx, self.qy, self.qz = qw, qx, qy, qz
+
+    def hover_speed(self) -> float:
+        """Rotor speed (rad/s, both rotors) for T_c = m g."""
+        return math.sqrt(self.m * self.g / (2.0 * self.kt))
+
+    def angular_momentum_body(self) -> tuple[float, float, float]:
+        """Body angular momentum I Omega (+ rotors) in FRD, kg m^2/s."""
+        hz = self.ir * (self.s1 * self.w1 + self.s2 * self.w2)
+        return self.ixx * self.p, self.iyy * self.q, self.izz * self.r + hz

@@ -1,0 +1,271 @@
+"""Lockstep SIL runner: the simulator clocks the firmware, as fast as the CPU allows.
+
+One process steps the world and the firmware alternately (``backend.step()`` then
+``loop.tick()``), with the same record types and rings as on the board; the companion pump
+(if services are given) drains the rings every ``pump_every`` ticks, as the companion
+process would. The evaluator reads the simulator's true state, the firmware never does.
+Same seed, same bytes: all randomness is seeded and nothing depends on wall time.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from firmware.airframe import Vehicle, load_vehicle
+from firmware.bridge.ring import RingReader, RingWriter, ring_bytes
+from firmware.commands import CommandId
+from firmware.errors import ScenarioError
+from firmware.loop import FlightLoop
+from firmware.param_defs import default_table
+from firmware.params import ParamTable
+from hal.frames import euler_from_quat, quat_from_euler
+from sil.backend import SilBackend, SilOptions
+from sil.scenarios import Scenario, get_scenario
+from sil.sensors import BaroSpec, ImuSpec, MagSpec, PositionSpec
+
+DEG = math.pi / 180.0
+RAD2DEG = 180.0 / math.pi
+
+
+@dataclass(slots=True)
+class AxisStats:
+    """Streaming pass/fail statistics of one attitude axis (after release)."""
+
+    last_bad_s: float = 0.0  # last time the axis was outside its tolerance
+    max_abs_deg: float = 0.0
+    final_abs_deg: float = 0.0
+
+
+@dataclass(slots=True)
+class Trace:
+    """Optional per-tick trace (tests, plots): lists of floats."""
+
+    t: list[float] = field(default_factory=list)
+    roll: list[float] = field(default_factory=list)
+    pitch: list[float] = field(default_factory=list)
+    yaw: list[float] = field(default_factory=list)
+    p: list[float] = field(default_factory=list)
+    q: list[float] = field(default_factory=list)
+    r: list[float] = field(default_factory=list)
+    down: list[float] = field(default_factory=list)
+    lyap: list[float] = field(default_factory=list)
+    motors: list[tuple[float, float]] = field(default_factory=list)
+    servos: list[tuple[float, float]] = field(default_factory=list)
+
+
+class Flight:
+    """A lockstep SIL flight of one MCR vehicle, steppable tick by tick."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int = 0,
+        vehicle: Vehicle | None = None,
+        params: ParamTable | None = None,
+        physics_hz: int = 500,
+        ring_capacity: int = 4096,
+        services: Sequence[Any] = (),
+        pump_every: int = 10,
+    ) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.vehicle = vehicle or load_vehicle("mcr")
+        self.params = params or default_table()
+        rate = int(self.params["LOOP_RATE_HZ"])
+        noise = scenario.noise
+        opts = SilOptions(
+            loop_hz=rate,
+            physics_hz=physics_hz,
+            seed=seed,
+            imu=ImuSpec(rate_hz=float(rate), noise=noise),
+            mag=MagSpec(noise=noise),
+            baro=BaroSpec(noise=noise),
+            position=PositionSpec(noise=noise),
+            ground=scenario.ground,
+        )
+        self.backend = SilBackend(self.vehicle, opts)
+        self.out_buf = bytearray(ring_bytes(ring_capacity))
+        self.in_buf = bytearray(ring_bytes(256))
+        self.out_ring = RingWriter(self.out_buf, ring_capacity)
+        self.cmd_ring = RingWriter(self.in_buf, 256)
+        self.loop = FlightLoop(self.backend.hal, self.vehicle, self.params,
+                               out_ring=self.out_ring, in_ring=RingReader(self.in_buf))
+        self.services = list(services)
+        self.pump = None
+        if self.services:
+            from firmware.companion.pump import Pump  # the companion's own pump
+
+            self.pump = Pump(RingReader(self.out_buf), self.services, self.cmd_ring)
+        self.pump_every = pump_every
+        m = self.backend.model
+        m.pd = scenario.down_m
+        m.set_attitude(*quat_from_euler(scenario.roll_rad, scenario.pitch_rad, scenario.yaw_rad))
+        self.backend.held = scenario.hold_s > 0.0
+        self.period_ns = self.backend.period_ns
+        self.release_ns = int(round(scenario.hold_s * 1e9))
+        self.set_down_m = scenario.down_m
+        self.axes = (AxisStats(), AxisStats(), AxisStats())
+        self.alt_err_max = 0.0
+        self.alt_err_final = 0.0
+        self.alt_checked = False
+        self.trace: Trace | None = None
+        self._script = self._hover_script() if scenario.hold_s > 0.0 else []
+
+    def _hover_script(self) -> list[tuple[int, Callable[[], object]]]:
+        """Commands before release: arm when the estimator is up, take off at -1 s."""
+        loop = self.loop
+        t_rel = self.release_ns
+        return [
+            (t_rel - 1_500_000_000, lambda: loop.command(CommandId.ARM)),
+            (t_rel - 1_000_000_000, lambda: loop.command(CommandId.TAKEOFF)),
+            # the paper regulates to the equilibrium: heading 0, at the release point
+            (t_rel - 999_000_000, lambda: loop.command(
+                CommandId.SET_POSITION, loop.sp.pos_n_m, loop.sp.pos_e_m, loop.sp.pos_d_m,
+                self.scenario.yaw_setpoint_rad)),
+        ]
+
+    @property
+    def t_s(self) -> float:
+        """Time since release (s); negative while held."""
+        return (self.backend.t_ns - self.release_ns) * 1e-9
+
+    def step(self) -> None:
+        be = self.backend
+        be.step()
+        now = be.t_ns
+        while self._script and now >= self._script[0][0]:
+            self._script.pop(0)[1]()
+        if be.held and now >= self.release_ns:
+            be.held = False
+        self.loop.tick()
+        if self.pump is not None and self.loop.tick_count % self.pump_every == 0:
+            self.pump.poll(now)
+        if now >= self.release_ns:
+            self._evaluate()
+
+    def _evaluate(self) -> None:
+        m, sc = self.backend.model, self.scenario
+        t = self.t_s
+        roll, pitch, yaw = euler_from_quat(m.qw, m.qx, m.qy, m.qz)
+        tol_a, tol_r = sc.angle_tol_deg * DEG, sc.rate_tol_deg_s * DEG
+        for ax, ang, rate in zip(self.axes, (roll, pitch, yaw), (m.p, m.q, m.r), strict=True):
+            a = abs(ang)
+            if a > tol_a or abs(rate) > tol_r:
+                ax.last_bad_s = t
+            ad = a * RAD2DEG
+            if ad > ax.max_abs_deg:
+                ax.max_abs_deg = ad
+            ax.final_abs_deg = ad
+        err = abs(m.pd - self.set_down_m)
+        self.alt_err_final = err
+        if t >= sc.settle_by_s:
+            self.alt_checked = True
+            if err > self.alt_err_max:
+                self.alt_err_max = err
+        tr = self.trace
+        if tr is not None:
+            tr.t.append(t)
+            tr.roll.append(roll * RAD2DEG)
+            tr.pitch.append(pitch * RAD2DEG)
+            tr.yaw.append(yaw * RAD2DEG)
+            tr.p.append(m.p * RAD2DEG)
+            tr.q.append(m.q * RAD2DEG)
+            tr.r.append(m.r * RAD2DEG)
+            tr.down.append(m.pd)
+            it = self.loop.ctrl.internals
+            tr.lyap.append(it[14] + it[15])
+            tr.motors.append((self.loop.act.motors[0], self.loop.act.motors[1]))
+            tr.servos.append((self.loop.act.servos[0], self.loop.act.servos[1]))
+
+    def run(self, duration_s: float, progress: bool = False) -> None:
+        end_ns = self.release_ns + int(round(duration_s * 1e9))
+        next_report = self.release_ns
+        be = self.backend
+        while be.t_ns < end_ns:
+            self.step()
+            if progress and be.t_ns >= next_report:
+                self._progress(end_ns)
+                next_report += 1_000_000_000
+        if progress:
+            sys.stderr.write("\n")
+
+    def _progress(self, end_ns: int) -> None:
+        m = self.backend.model
+        roll, pitch, yaw = euler_from_quat(m.qw, m.qx, m.qy, m.qz)
+        total = (end_ns - self.release_ns) * 1e-9
+        sys.stderr.write(
+            f"\r  t = {self.t_s:5.1f}/{total:.0f} s  roll {roll * RAD2DEG:+6.2f}  "
+            f"pitch {pitch * RAD2DEG:+6.2f}  yaw {yaw * RAD2DEG:+6.2f} deg  "
+            f"alt {-m.pd:6.2f} m  mode {self.loop.modes.mode.text}   "
+        )
+        sys.stderr.flush()
+
+    def summary(self, duration_s: float, wall_s: float) -> dict[str, Any]:
+        sc = self.scenario
+        names = ("roll", "pitch", "yaw")
+        settle = {n: round(a.last_bad_s, 4) for n, a in zip(names, self.axes, strict=True)}
+        passed = (
+            all(a.last_bad_s <= sc.settle_by_s for a in self.axes)
+            and duration_s > sc.settle_by_s
+            and self.alt_checked
+            and self.alt_err_max <= sc.altitude_tol_m
+        )
+        return {
+            "scenario": sc.name,
+            "passed": bool(passed),
+            "duration_s": duration_s,
+            "seed": self.seed,
+            "settle_time_s": settle,
+            "final_abs_deg": {n: round(a.final_abs_deg, 4) for n, a in zip(names, self.axes,
+                                                                           strict=True)},
+            "max_abs_deg": {n: round(a.max_abs_deg, 4) for n, a in zip(names, self.axes,
+                                                                       strict=True)},
+            "altitude_error_m": round(self.alt_err_max if self.alt_checked else self.alt_err_final,
+                                      5),
+            "altitude_error_final_m": round(self.alt_err_final, 5),
+            "criteria": {
+                "settle_by_s": sc.settle_by_s,
+                "angle_tol_deg": sc.angle_tol_deg,
+                "rate_tol_deg_s": sc.rate_tol_deg_s,
+                "altitude_tol_m": sc.altitude_tol_m,
+            },
+            "loop_hz": int(self.params["LOOP_RATE_HZ"]),
+            "physics_hz": self.backend.options.physics_hz,
+            "real_time_factor": round((duration_s + sc.hold_s) / wall_s, 2) if wall_s > 0 else None,
+            "ring_dropped": 0,
+        }
+
+
+def run_scenario(
+    name: str,
+    duration_s: float | None = None,
+    seed: int = 0,
+    vehicle: Vehicle | None = None,
+    params: ParamTable | None = None,
+    physics_hz: int = 500,
+    progress: bool = False,
+    services: Sequence[Any] = (),
+    trace: bool = False,
+) -> tuple[dict[str, Any], Flight]:
+    """Run a scenario to the end; returns (summary, flight)."""
+    scenario = get_scenario(name)
+    duration = scenario.default_duration_s if duration_s is None else duration_s
+    if not duration >= 0.0 or not math.isfinite(duration):
+        raise ScenarioError(f"duration must be a non-negative number of seconds, got {duration}")
+    if physics_hz < 500:
+        raise ScenarioError(f"physics rate must be >= 500 Hz, got {physics_hz}")
+    flight = Flight(scenario, seed=seed, vehicle=vehicle, params=params, physics_hz=physics_hz,
+                    services=services)
+    if trace:
+        flight.trace = Trace()
+    t0 = time.perf_counter()
+    flight.run(duration, progress=progress)
+    wall = time.perf_counter() - t0
+    for s in services:
+        s.close()
+    return flight.summary(duration, wall), flight

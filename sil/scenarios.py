@@ -1,0 +1,78 @@
+"""Scenarios: initial conditions, the script of commands, and the pass criteria.
+
+``hover-recovery`` (``mcr-coaxial-helicopter.md`` §4): the MCR is released from its carrier
+at the paper's initial attitude, yaw 17.2 deg, pitch -4.38 deg, roll -10.1 deg (paper frame;
+in NED/FRD roll -10.1, pitch +4.38, yaw -17.2 deg, hal/frames.py), and must hover at the
+release altitude with sensor noise on. Before release the carrier holds the vehicle still
+for 2 s: the firmware boots, initialises its attitude from the accelerometer and
+magnetometer and its gyro bias, arms, and spins the rotors up. Pass: |roll|, |pitch|,
+|yaw| within 1 deg and their rates within 5 deg/s by t = 5 s after release and from then
+on, and altitude within 0.1 m of the set altitude from then on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    name: str
+    description: str
+    default_duration_s: float
+    airframe: str = "mcr"
+    # initial state (NED/FRD), set at t = -hold_s
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    down_m: float = -10.0
+    yaw_setpoint_rad: float = 0.0
+    hold_s: float = 2.0  # held still by the carrier before release
+    noise: bool = True
+    ground: bool = False
+    settle_by_s: float = 5.0
+    angle_tol_deg: float = 1.0
+    rate_tol_deg_s: float = 5.0
+    altitude_tol_m: float = 0.1
+    extra: dict[str, object] = field(default_factory=dict)
+
+
+def _paper_to_ned(yaw_deg: float, pitch_deg: float, roll_deg: float) -> tuple[float, float, float]:
+    """The MCR paper's (psi, theta, phi) in its z-up/FLU frames -> NED/FRD (roll, pitch, yaw)."""
+    return roll_deg * DEG, -pitch_deg * DEG, -yaw_deg * DEG
+
+
+_R, _P, _Y = _paper_to_ned(17.2, -4.38, -10.1)
+
+SCENARIOS: dict[str, Scenario] = {
+    "hover-recovery": Scenario(
+        name="hover-recovery",
+        description="MCR released at the paper's attitude (sec. 4), recovers and hovers",
+        default_duration_s=15.0,
+        roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
+    ),
+    "hover": Scenario(
+        name="hover",
+        description="MCR released level, holds hover at 10 m",
+        default_duration_s=15.0,
+    ),
+    "hover-recovery-ideal": Scenario(
+        name="hover-recovery-ideal",
+        description="hover-recovery without sensor noise or sensor biases",
+        default_duration_s=15.0,
+        roll_rad=_R, pitch_rad=_P, yaw_rad=_Y, noise=False,
+    ),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    from firmware.errors import ScenarioError
+
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        known = ", ".join(sorted(SCENARIOS))
+        raise ScenarioError(f"unknown scenario {name!r} (known: {known})") from None

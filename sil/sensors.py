@@ -1,0 +1,240 @@
+"""Sensor models of the SIL backend: they emit the same sample types as the real drivers.
+
+Figures are those of the chips the board carries:
+
+* IMU, InvenSense MPU-9250 (product specification rev 1.1, tables 1-2): gyro noise density
+  0.01 dps/sqrt(Hz), initial ZRO tolerance +-5 dps (we draw the residual after factory trim,
+  sigma 0.5 dps), full scale +-500 dps (65.5 LSB/dps); accelerometer noise density
+  300 ug/sqrt(Hz), zero-g offset +-60 mg as shipped; the vehicle flies after a six-position
+  calibration, whose residual we draw with sigma 2 mg (``accel_bias_sigma``; set 20 mg for an
+  uncalibrated part), full scale +-8 g (4096 LSB/g). White noise per sample is density * sqrt(rate / 2); bias random walk as a
+  Gaussian walk per sample.
+* Magnetometer, AK8963 (datasheet: 0.15 uT/LSB at 16 bit = 0.0015 G), 100 Hz, noise 0.004 G.
+* Barometer, MS5611-01BA03: OSR 4096 resolution 0.012 mbar (1.2 Pa RMS), ~50 Hz for D1+D2.
+* Position fix: motion-capture-like by default (100 Hz, 3 mm, 10 ms latency), GPS-like
+  selectable (5 Hz, 0.5 m, 100 ms).
+
+All randomness comes from one ``random.Random`` per sensor seeded from the scenario seed,
+so a seed gives bit-identical samples.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from hal.frames import quat_rotate_inverse
+from hal.types import BaroSample, ImuSample, MagSample, PositionSample, sim_device_id
+from sil.mcr_dynamics import McrDynamics
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSpec:
+    rate_hz: float = 500.0
+    gyro_noise_density: float = 0.01 * DEG  # rad/s/sqrt(Hz)
+    gyro_bias_sigma: float = 0.5 * DEG  # rad/s, residual turn-on bias
+    gyro_bias_walk: float = 0.0005 * DEG  # rad/s per sqrt(s)
+    gyro_lsb: float = DEG / 65.5  # rad/s, +-500 dps range
+    gyro_range: float = 500.0 * DEG
+    accel_noise_density: float = 300e-6 * 9.80665  # m/s^2/sqrt(Hz)
+    accel_bias_sigma: float = 0.002 * 9.80665  # m/s^2, residual after six-position calibration
+    accel_bias_walk: float = 0.0002  # m/s^2 per sqrt(s)
+    accel_lsb: float = 9.80665 / 4096.0  # +-8 g range
+    accel_range: float = 8.0 * 9.80665
+    noise: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class MagSpec:
+    rate_hz: float = 100.0
+    # Earth field, NED, gauss (Compiegne, France, WMM2010: 0.215 N, 0.003 E, 0.414 D)
+    field_n: float = 0.215
+    field_e: float = 0.003
+    field_d: float = 0.414
+    noise_gauss: float = 0.004
+    lsb_gauss: float = 0.0015
+    noise: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class BaroSpec:
+    rate_hz: float = 50.0
+    noise_pa: float = 1.2
+    lsb_pa: float = 1.2
+    ground_pressure_pa: float = 101325.0
+    noise: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class PositionSpec:
+    rate_hz: float = 100.0
+    noise_m: float = 0.003
+    latency_s: float = 0.010
+    noise: bool = True
+
+
+def _quantize(v: float, lsb: float, limit: float) -> float:
+    if v > limit:
+        v = limit
+    elif v < -limit:
+        v = -limit
+    return round(v / lsb) * lsb
+
+
+class ImuModel:
+    """MPU-9250 gyro + accelerometer on the vehicle's CG, body FRD."""
+
+    def __init__(self, spec: ImuSpec, model: McrDynamics, seed: int) -> None:
+        self.spec = spec
+        self.model = model
+        self.rng = random.Random(seed * 7919 + 1)
+        g = self.rng.gauss
+        s = spec
+        on = spec.noise
+        self.gb = [g(0.0, s.gyro_bias_sigma) if on else 0.0 for _ in range(3)]
+        self.ab = [g(0.0, s.accel_bias_sigma) if on else 0.0 for _ in range(3)]
+        half = spec.rate_hz / 2.0
+        self.gn = s.gyro_noise_density * math.sqrt(half) if on else 0.0
+        self.an = s.accel_noise_density * math.sqrt(half) if on else 0.0
+        dt = 1.0 / spec.rate_hz
+        self.gw = s.gyro_bias_walk * math.sqrt(dt) if on else 0.0
+        self.aw = s.accel_bias_walk * math.sqrt(dt) if on else 0.0
+        self.device_id = sim_device_id(1)
+        self.latest: ImuSample | None = None
+        # extra additive terms (vibration etc.) a scenario may install: f(model, t) -> 6-tuple
+        self.effects: list = []
+
+    def sample(self, t_ns: int) -> ImuSample:
+        m, s, g = self.model, self.spec, self.rng.gauss
+        gb, ab = self.gb, self.ab
+        if self.gw:
+            gb[0] += g(0.0, self.gw)
+            gb[1] += g(0.0, self.gw)
+            gb[2] += g(0.0, self.gw)
+            ab[0] += g(0.0, self.aw)
+            ab[1] += g(0.0, self.aw)
+            ab[2] += g(0.0, self.aw)
+        gx, gy, gz = m.p + gb[0], m.q + gb[1], m.r + gb[2]
+        ax, ay, az = m.sf_x + ab[0], m.sf_y + ab[1], m.sf_z + ab[2]
+        if self.gn:
+            gx += g(0.0, self.gn)
+            gy += g(0.0, self.gn)
+            gz += g(0.0, self.gn)
+            ax += g(0.0, self.an)
+            ay += g(0.0, self.an)
+            az += g(0.0, self.an)
+        for eff in self.effects:
+            dgx, dgy, dgz, dax, day, daz = eff(m, t_ns)
+            gx += dgx
+            gy += dgy
+            gz += dgz
+            ax += dax
+            ay += day
+            az += daz
+        gl, gr, al, ar = s.gyro_lsb, s.gyro_range, s.accel_lsb, s.accel_range
+        sample = ImuSample(
+            t_ns, self.device_id,
+            _quantize(gx, gl, gr), _quantize(gy, gl, gr), _quantize(gz, gl, gr),
+            _quantize(ax, al, ar), _quantize(ay, al, ar), _quantize(az, al, ar),
+            25.0,
+        )
+        self.latest = sample
+        return sample
+
+
+class MagModel:
+    """AK8963 magnetometer, body FRD, gauss."""
+
+    def __init__(self, spec: MagSpec, model: McrDynamics, seed: int) -> None:
+        self.spec = spec
+        self.model = model
+        self.rng = random.Random(seed * 7919 + 2)
+        self.device_id = sim_device_id(2)
+        self.hard_iron = (0.0, 0.0, 0.0)
+        self.latest: MagSample | None = None
+
+    def sample(self, t_ns: int) -> MagSample:
+        m, s = self.model, self.spec
+        bx, by, bz = quat_rotate_inverse(m.qw, m.qx, m.qy, m.qz, s.field_n, s.field_e, s.field_d)
+        bx += self.hard_iron[0]
+        by += self.hard_iron[1]
+        bz += self.hard_iron[2]
+        if s.noise:
+            g = self.rng.gauss
+            bx += g(0.0, s.noise_gauss)
+            by += g(0.0, s.noise_gauss)
+            bz += g(0.0, s.noise_gauss)
+        lsb = s.lsb_gauss
+        sample = MagSample(t_ns, self.device_id, _quantize(bx, lsb, 48.0), _quantize(by, lsb, 48.0),
+                           _quantize(bz, lsb, 48.0))
+        self.latest = sample
+        return sample
+
+
+def isa_pressure(altitude_m: float, p0: float = 101325.0) -> float:
+    """ISA troposphere static pressure (Pa) at geometric altitude above the reference."""
+    return p0 * (1.0 - 2.25577e-5 * altitude_m) ** 5.25588
+
+
+def isa_altitude(pressure_pa: float, p0: float = 101325.0) -> float:
+    """Inverse of :func:`isa_pressure`, m."""
+    return (1.0 - (pressure_pa / p0) ** (1.0 / 5.25588)) / 2.25577e-5
+
+
+class BaroModel:
+    """MS5611 static pressure from altitude (-down), ISA."""
+
+    def __init__(self, spec: BaroSpec, model: McrDynamics, seed: int) -> None:
+        self.spec = spec
+        self.model = model
+        self.rng = random.Random(seed * 7919 + 3)
+        self.device_id = sim_device_id(3)
+        self.latest: BaroSample | None = None
+
+    def sample(self, t_ns: int) -> BaroSample:
+        s = self.spec
+        pres = isa_pressure(-self.model.pd, s.ground_pressure_pa)
+        if s.noise:
+            pres += self.rng.gauss(0.0, s.noise_pa)
+        pres = round(pres / s.lsb_pa) * s.lsb_pa
+        sample = BaroSample(t_ns, self.device_id, pres, 25.0)
+        self.latest = sample
+        return sample
+
+
+class PositionModel:
+    """Position fix (motion capture or GPS-like): noise and transport latency."""
+
+    def __init__(self, spec: PositionSpec, model: McrDynamics, seed: int) -> None:
+        self.spec = spec
+        self.model = model
+        self.rng = random.Random(seed * 7919 + 4)
+        self.device_id = sim_device_id(4)
+        self.latency_ns = int(round(spec.latency_s * 1e9))
+        self._pending: list[PositionSample] = []  # in flight, oldest first (sim side)
+        self.latest: PositionSample | None = None
+
+    def measure(self, t_ns: int) -> None:
+        m, s = self.model, self.spec
+        n, e, d = m.pn, m.pe, m.pd
+        if s.noise:
+            g = self.rng.gauss
+            n += g(0.0, s.noise_m)
+            e += g(0.0, s.noise_m)
+            d += g(0.0, s.noise_m)
+        self._pending.append(
+            PositionSample(t_ns, t_ns + self.latency_ns, self.device_id, n, e, d, s.noise_m)
+        )
+
+    def deliver(self, now_ns: int) -> PositionSample | None:
+        """The newest sample whose latency has elapsed at ``now_ns``."""
+        out = None
+        pend = self._pending
+        while pend and pend[0].received_ns <= now_ns:
+            out = pend.pop(0)
+        if out is not None:
+            self.latest = out
+        return out
