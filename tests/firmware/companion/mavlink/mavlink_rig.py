@@ -79,6 +79,7 @@ class Rig:
         self.mode = 0
         self.est_flags = 0
         self.gz = 0.0
+        self.feeding = True
         self.received: list[M.MAVLink_message] = []
         self.heartbeat()  # udpin: the vehicle answers whoever sent a valid frame
 
@@ -95,7 +96,8 @@ class Rig:
 
     def step(self, dt_ns: int = 10 * MS) -> list[M.MAVLink_message]:
         self.now += dt_ns
-        self.feed()
+        if self.feeding:
+            self.feed()
         self.service.poll(self.now)
         return self.collect()
 
