@@ -177,6 +177,7 @@ class McapLogger:
         self._last_pose = -(1 << 62)
         self._last_mode = -1
         self._reported_bad = False
+        self._fail_notice: tuple[int, str] | None = None
 
     # --- Service protocol -----------------------------------------------------------------
 
@@ -226,6 +227,9 @@ class McapLogger:
         w = self._writer
         if w is None or self.status.state == LogState.CLOSED:
             return
+        if self._fail_notice is not None:
+            self._log(self._fail_notice[0], 4, self._fail_notice[1])
+            self._fail_notice = None
         self._write_status(self._now)
         try:
             if not w.is_open:
@@ -421,6 +425,9 @@ class McapLogger:
             text = f"logging resumed ({lost} messages lost)"
             st.messages_dropped = w.stats.messages_dropped
             st.reason = ""
+            if self._fail_notice is not None:
+                self._log(self._fail_notice[0], 4, self._fail_notice[1])
+                self._fail_notice = None
             self._log(now_ns, 2, text)
             self._notify(SEV_INFO, text)
 
@@ -428,7 +435,7 @@ class McapLogger:
         w = self._writer
         assert w is not None
         if w.backlog_bytes > self._backlog_limit:
-            w.drop_backlog()
+            w.drop_backlog(self._backlog_limit)
 
     def _fail(self, now_ns: int, exc: OSError) -> None:
         st = self.status
@@ -437,7 +444,8 @@ class McapLogger:
         if st.state != LogState.FAILED:
             st.state = LogState.FAILED
             st.reason = reason
-            self._log(now_ns, 4, f"logging failed: {reason}; retrying")
+            # written when the disk takes data again (a chunk built now may be dropped)
+            self._fail_notice = (now_ns, f"logging failed: {reason}; retrying")
             self._notify(SEV_ERROR, f"Logging failed: {reason}")
 
     def _notify(self, severity: int, text: str) -> None:

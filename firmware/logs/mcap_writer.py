@@ -236,11 +236,13 @@ class McapWriter:
         if self._fd >= 0:
             os.fsync(self._fd)
 
-    def drop_backlog(self) -> int:
-        """Forget the chunks that could not be written; returns how many messages that was."""
+    def drop_backlog(self, keep_bytes: int = 0) -> int:
+        """Forget the oldest chunks that could not be written until at most ``keep_bytes``
+        remain; returns how many messages were dropped (also counted in :attr:`stats`)."""
         self._end_chunk()
-        n = self.backlog_messages
-        self._backlog.clear()
+        n = 0
+        while self._backlog and self.backlog_bytes > keep_bytes:
+            n += sum(self._backlog.pop(0).counts.values())
         self.stats.messages_dropped += n
         return n
 
