@@ -186,7 +186,6 @@ class RtSession:
         if self.dma_fd is not None:
             os.close(self.dma_fd)
             self.dma_fd = None
-            self.status.dma_latency_held = False
 
 
 def enter_realtime(cfg: RtConfig) -> RtSession:
