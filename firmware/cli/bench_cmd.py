@@ -14,6 +14,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "timing": ("firmware.bench.timing", "real-clock loop latency against cyclictest"),
     "hal": ("firmware.bench.hal", "per-driver sample cost on the emulated buses"),
     "estimators": ("firmware.bench.estimators", "estimator accuracy against ahrs filters"),
+    "log": ("firmware.logs.bench", "MCAP logger CPU share and MB per minute at full rate"),
 }
 
 
