@@ -2,7 +2,8 @@
 
 Rates are measured (messages per second between the first and last message of a topic).
 A *gap* is an interval between consecutive messages longer than 2.5 times the topic's
-median interval; the messages it stands for, ``round(dt / median) - 1``, are counted as
+median interval, for periodic topics only (at least 10 intervals, 90 % of them within
++-50 % of the median: events and notices are not periodic); the messages it stands for, ``round(dt / median) - 1``, are counted as
 *missing*. *Sequence drops* are holes in a channel's MCAP sequence numbers (the logger
 numbers each channel 1, 2, 3...: a hole means lost chunks). The logger's own counters
 (``/mcr/logger``: messages dropped while the disk failed, records the companion lost in the
@@ -67,7 +68,9 @@ def _stats(times: list[int]) -> tuple[float, float, float, int, int]:
     dur = (times[-1] - times[0]) / 1e9
     rate = (len(times) - 1) / dur if dur > 0 else 0.0
     gaps = missing = 0
-    if med > 0:
+    near = sum(1 for dt in dts if 0.5 * med <= dt <= 1.5 * med)
+    periodic = len(dts) >= 10 and near >= 0.9 * len(dts)
+    if med > 0 and periodic:
         for dt in dts:
             if dt > GAP_FACTOR * med:
                 gaps += 1

@@ -75,6 +75,14 @@ def plot_log(path: str, out_dir: str | Path) -> list[Path]:
     eul = [euler_zyx(*v) for v in zip(*q, strict=True)]
     deg = 180.0 / math.pi
     written: list[Path] = []
+    modes = tele.column("mode")
+    changes = [(ts[i], modes[i]) for i in range(1, len(modes)) if modes[i] != modes[i - 1]]
+
+    def mark_modes(ax) -> None:  # type: ignore[no-untyped-def]
+        for t, m in changes:
+            ax.axvline(t, color="grey", ls=":", lw=0.8)
+            ax.annotate(_mode_name(m), (t, 1.0), xycoords=("data", "axes fraction"),
+                        fontsize=7, color="grey", va="top", rotation=90)
 
     def save(fig, name: str) -> None:  # type: ignore[no-untyped-def]
         p = out / name
@@ -94,6 +102,7 @@ def plot_log(path: str, out_dir: str | Path) -> list[Path]:
             a.legend(loc="best")
         a.set_ylabel(f"{axis} {sym} (deg)")
         a.set_title(f"(a) {axis} angle")
+        mark_modes(a)
         a.grid(True, alpha=0.3)
         b.plot(ts, [v * deg for v in _floats(tele, rate_name)], lw=1)
         b.set_ylabel(f"{axis} rate (deg/s)")
@@ -152,6 +161,15 @@ def plot_log(path: str, out_dir: str | Path) -> list[Path]:
     else:
         written.extend(grasp.plot_grasp(log, out))
     return written
+
+
+def _mode_name(m: object) -> str:
+    try:
+        from firmware.modes import Mode
+
+        return Mode(int(m)).name  # type: ignore[call-overload]
+    except (ImportError, ValueError, TypeError):
+        return str(m)
 
 
 def _timing_figure(plt, log: FlightLog, tele: Topic):  # type: ignore[no-untyped-def]
