@@ -44,7 +44,8 @@ class ComplementaryEstimator:
     """Attitude, gyro bias, position and velocity from IMU, magnetometer, baro and fix."""
 
     __slots__ = (
-        "kp_acc", "ki_acc", "kp_acc_fly", "kp_mag", "pos_wc", "baro_wc", "nominal_dt", "init_samples",
+        "kp_acc", "ki_acc", "kp_acc_fly", "kp_mag", "pos_wc", "baro_wc", "nominal_dt",
+        "init_samples",
         "qw", "qx", "qy", "qz", "bx", "by", "bz", "wx", "wy", "wz",
         "pn", "pe", "pd", "vn", "ve", "vd", "an", "ae", "ad", "abn", "abe", "abd", "yaw_err",
         "last_ns", "initialised", "rejected", "_acc_sum", "_n_init", "_mag",

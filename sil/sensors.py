@@ -7,8 +7,8 @@ Figures are those of the chips the board carries:
   sigma 0.5 dps), full scale +-500 dps (65.5 LSB/dps); accelerometer noise density
   300 ug/sqrt(Hz), zero-g offset +-60 mg as shipped; the vehicle flies after a six-position
   calibration, whose residual we draw with sigma 2 mg (``accel_bias_sigma``; set 20 mg for an
-  uncalibrated part), full scale +-8 g (4096 LSB/g). White noise per sample is density * sqrt(rate / 2); bias random walk as a
-  Gaussian walk per sample.
+  uncalibrated part), full scale +-8 g (4096 LSB/g). White noise per sample is
+  density * sqrt(rate / 2); bias random walk as a Gaussian walk per sample.
 * Magnetometer, AK8963 (datasheet: 0.15 uT/LSB at 16 bit = 0.0015 G), 100 Hz, noise 0.004 G.
 * Barometer, MS5611-01BA03: OSR 4096 resolution 0.012 mbar (1.2 Pa RMS), ~50 Hz for D1+D2.
 * Position fix: motion-capture-like by default (100 Hz, 3 mm, 10 ms latency), GPS-like
@@ -76,6 +76,29 @@ class PositionSpec:
     noise: bool = True
 
 
+class NormalStream:
+    """Standard normal deviates drawn in blocks (numpy's PCG64, seeded): one list index per
+    deviate instead of a ``random.gauss`` call. Deterministic for a seed."""
+
+    __slots__ = ("_rng", "_buf", "_i", "_n")
+
+    def __init__(self, seed: int, block: int = 4096) -> None:
+        import numpy as np
+
+        self._rng = np.random.Generator(np.random.PCG64(seed))
+        self._n = block
+        self._buf: list[float] = self._rng.standard_normal(block).tolist()
+        self._i = 0
+
+    def __call__(self) -> float:
+        i = self._i
+        if i == self._n:
+            self._buf = self._rng.standard_normal(self._n).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
 def _quantize(v: float, lsb: float, limit: float) -> float:
     if v > limit:
         v = limit
@@ -103,29 +126,32 @@ class ImuModel:
         self.gw = s.gyro_bias_walk * math.sqrt(dt) if on else 0.0
         self.aw = s.accel_bias_walk * math.sqrt(dt) if on else 0.0
         self.device_id = sim_device_id(1)
+        self.normal = NormalStream(seed * 7919 + 11)
         self.latest: ImuSample | None = None
         # extra additive terms (vibration etc.) a scenario may install: f(model, t) -> 6-tuple
         self.effects: list = []
 
     def sample(self, t_ns: int) -> ImuSample:
-        m, s, g = self.model, self.spec, self.rng.gauss
+        m, s, n = self.model, self.spec, self.normal
         gb, ab = self.gb, self.ab
         if self.gw:
-            gb[0] += g(0.0, self.gw)
-            gb[1] += g(0.0, self.gw)
-            gb[2] += g(0.0, self.gw)
-            ab[0] += g(0.0, self.aw)
-            ab[1] += g(0.0, self.aw)
-            ab[2] += g(0.0, self.aw)
+            gw, aw = self.gw, self.aw
+            gb[0] += gw * n()
+            gb[1] += gw * n()
+            gb[2] += gw * n()
+            ab[0] += aw * n()
+            ab[1] += aw * n()
+            ab[2] += aw * n()
         gx, gy, gz = m.p + gb[0], m.q + gb[1], m.r + gb[2]
         ax, ay, az = m.sf_x + ab[0], m.sf_y + ab[1], m.sf_z + ab[2]
         if self.gn:
-            gx += g(0.0, self.gn)
-            gy += g(0.0, self.gn)
-            gz += g(0.0, self.gn)
-            ax += g(0.0, self.an)
-            ay += g(0.0, self.an)
-            az += g(0.0, self.an)
+            gn, an = self.gn, self.an
+            gx += gn * n()
+            gy += gn * n()
+            gz += gn * n()
+            ax += an * n()
+            ay += an * n()
+            az += an * n()
         for eff in self.effects:
             dgx, dgy, dgz, dax, day, daz = eff(m, t_ns)
             gx += dgx

@@ -1,0 +1,1 @@
+"""Benchmarks run by ``mcr bench``: each returns a JSON-able dict."""

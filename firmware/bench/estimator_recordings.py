@@ -10,10 +10,11 @@ truncation errors ~1e-8 rad/s and ~1e-6 m/s^2), so the gyro integrates to the tr
 
 Each recording also carries its own calibration runs with the same sensor instances (the
 same turn-on biases): a six-position accelerometer procedure and a magnetometer rotation
-recording, plus a still boot period of 2 s on the ground before the motion starts.
+recording, a compass-motor run (field against motor current, vehicle held), plus a still
+boot period of 2 s on the ground before the motion starts.
 
 Recordings (30 s each, IMU 500 Hz, mag 100 Hz, baro 50 Hz, position fix 100 Hz with 10 ms
-latency):
+latency, battery current 50 Hz):
 
 * ``hover``: take-off to 1.5 m and hover with small attitude wander; bias drift, baro
   prop-wash, motor-current field disturbance.
@@ -31,11 +32,12 @@ flight code in firmware/estimators/hal never does.
 from __future__ import annotations
 
 import math
+import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from hal.frames import G, quat_from_euler, quat_mul, quat_rotate_inverse
-from hal.types import BaroSample, ImuSample, MagSample, PositionSample
+from hal.types import BaroSample, BatterySample, ImuSample, MagSample, PositionSample
 
 DEG = math.pi / 180.0
 Pose = tuple[float, float, float, float, float, float]  # roll, pitch, yaw, n, e, d
@@ -54,12 +56,13 @@ BOOT_S = 2.0
 class Recording:
     name: str
     imu_rate_hz: float
-    events: list[tuple[str, object]]  # ("imu"|"mag"|"baro"|"pos", sample), in time order
+    events: list[tuple[str, object]]  # ("imu"|"mag"|"baro"|"pos"|"bat", sample), time order
     truth_q: list[tuple[float, float, float, float]]  # per IMU sample
     truth_d: list[float]  # per IMU sample, NED down (m)
     field_ned: tuple[float, float, float]
     accel_cal: dict[str, float] = field(default_factory=dict)
     mag_cal: dict[str, float] = field(default_factory=dict)
+    mot_cal: dict[str, float] = field(default_factory=dict)
 
 
 class _Truth:
@@ -197,7 +200,12 @@ def _apply_mag_iron(s: MagSample, extra: tuple[float, float, float]) -> MagSampl
 
 def make_recording(name: str, duration_s: float = 30.0) -> Recording:
     """Generate one named recording (deterministic for a name and duration)."""
-    from estimators.calibration import accel_pose, fit_accel_six_position, fit_mag_ellipsoid
+    from estimators.calibration import (
+        accel_pose,
+        fit_accel_six_position,
+        fit_mag_current,
+        fit_mag_ellipsoid,
+    )
     from sil import sensor_effects as fx
     from sil.sensors import (
         BaroModel,
@@ -273,7 +281,21 @@ def make_recording(name: str, duration_s: float = 30.0) -> Recording:
     )
     mag_cal = mc.params()
 
-    # 3) the flight: boot still on the ground, then the trajectory.
+    # 3) compass-motor run: held level on the ground, throttle swept 0 -> 120 % hover, 20 s.
+    truth.set_static(*quat_from_euler(0.0, 0.0, 0.4))
+    cur, fields = [], []
+    bat_rng = random.Random(seed * 31 + 9)
+    for k in range(2000):
+        t_ns += mstep
+        thrust = 1.2 * MASS_KG * G * (k / 2000.0)
+        w_r = math.sqrt(thrust / (2.0 * KT))
+        i_true = 2.0 * KQ * w_r ** 3 / (MOTOR_EFF * BATTERY_V)
+        ms = _apply_mag_iron(mag.sample(t_ns), fx.motor_current_field(i_true))
+        cur.append(i_true + bat_rng.gauss(0.0, 0.05))
+        fields.append((ms.x_gauss, ms.y_gauss, ms.z_gauss))
+    mot_cal = fit_mag_current(cur, fields)
+
+    # 4) the flight: boot still on the ground, then the trajectory.
     events: list[tuple[str, object]] = []
     truth_q: list[tuple[float, float, float, float]] = []
     truth_d: list[float] = []
@@ -299,13 +321,18 @@ def make_recording(name: str, duration_s: float = 30.0) -> Recording:
             dp = baro_fx.sample(truth.thrust_n, baro_div * dt)
             events.append(("baro", BaroSample(b.timestamp_ns, b.device_id,
                                               b.pressure_pa + dp, b.temperature_c)))
+        if k % baro_div == 1:
+            events.append(("bat", BatterySample(now, BATTERY_V,
+                                                truth.current_a + bat_rng.gauss(0.0, 0.05),
+                                                0.8)))
         if k % pos_div == 0:
             pos.measure(now)
         fix = pos.deliver(now)
         if fix is not None:
             events.append(("pos", fix))
     field_ned = (mag_spec.field_n, mag_spec.field_e, mag_spec.field_d)
-    return Recording(name, rate, events, truth_q, truth_d, field_ned, accel_cal, mag_cal)
+    return Recording(name, rate, events, truth_q, truth_d, field_ned, accel_cal, mag_cal,
+                     mot_cal)
 
 
 __all__ = ["RECORDINGS", "Recording", "make_recording", "ImuSample", "MagSample",

@@ -4,12 +4,12 @@ Every filter is fed identical samples of the recordings of
 :mod:`firmware.bench.estimator_recordings`:
 
 * ours (:class:`estimators.estimator.Estimator`) gets the raw samples and the calibration
-  results as parameters (six-position accelerometer fit, magnetometer ellipsoid fit, the
-  declination), and does its own boot gyro calibration in the 2 s still period;
+  results as parameters (six-position accelerometer fit, magnetometer ellipsoid fit,
+  compass-motor fit, the declination) and the battery current, and does its own boot gyro calibration in the 2 s still period;
 * ``ahrs.filters.Mahony``, ``Madgwick`` and ``EKF`` (benchmark-only dependency, the ``bench``
   extra) have no calibration stage, so they get the samples after the same static
   corrections: accelerometer offset/scale, hard/soft iron, and the gyro offset our boot
-  calibration measured in the still period. They run MARG updates at the IMU rate with the
+  calibration measured in the still period, and the compass-motor compensation. They run MARG updates at the IMU rate with the
   newest magnetometer sample held (100 Hz mag, 500 Hz IMU), dt from the sample timestamps, and
   start from our initial attitude (accelerometer + magnetometer) at the instant ours
   initialises, so every filter is scored over the same span. Gains are the package defaults
@@ -43,6 +43,7 @@ from typing import Any
 from hal.frames import euler_from_quat, quat_mul, wrap_pi
 
 RAD2DEG = 180.0 / math.pi
+_COST_RUNS = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,6 +73,7 @@ def _params_for(rec: Any) -> dict[str, float]:
     p: dict[str, float] = {}
     p.update(rec.accel_cal)
     p.update(rec.mag_cal)
+    p.update(rec.mot_cal)
     p["EKF_MAG_DECL"] = math.atan2(fe, fn)
     p["EKF_MAG_FIELD"] = math.sqrt(sum(c * c for c in rec.field_ned))
     return p
@@ -84,7 +86,7 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
     est = Estimator(params, None)
     st = EstimatorState()
     dispatch = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro,
-                "pos": est.update_position}
+                "pos": est.update_position, "bat": est.update_battery}
     att_err: list[float] = []
     hdg_err: list[float] = []
     alt_err: list[float] = []
@@ -114,10 +116,10 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
     # Cost: the same feed without scoring, median of 3 runs.
     n_imu = len(rec.truth_q)
     costs = []
-    for _ in range(3):
+    for _ in range(_COST_RUNS):
         e2 = Estimator(params, None)
         calls = {"imu": e2.update_imu, "mag": e2.update_mag, "baro": e2.update_baro,
-                 "pos": e2.update_position}
+                 "pos": e2.update_position, "bat": e2.update_battery}
         feed = [(calls[kind], s) for kind, s in rec.events]
         armed_at = len(feed) // 10
         t0 = time.perf_counter()
@@ -148,12 +150,18 @@ def _calibrated_stream(rec: Any, params: dict[str, float], bias: tuple[float, fl
         [params["CAL_MAG_SI_XY"], params["CAL_MAG_SI_YY"], params["CAL_MAG_SI_YZ"]],
         [params["CAL_MAG_SI_XZ"], params["CAL_MAG_SI_YZ"], params["CAL_MAG_SI_ZZ"]],
     ])
+    km = (params["CAL_MAG_MOT_X"], params["CAL_MAG_MOT_Y"], params["CAL_MAG_MOT_Z"])
     mag = None
     last_t = None
+    current = 0.0
     rows = []
     for kind, s in rec.events:
-        if kind == "mag":
-            m = np.array([s.x_gauss - mo[0], s.y_gauss - mo[1], s.z_gauss - mo[2]])
+        if kind == "bat":
+            current = s.current_a
+        elif kind == "mag":
+            m = np.array([s.x_gauss - mo[0] - km[0] * current,
+                          s.y_gauss - mo[1] - km[1] * current,
+                          s.z_gauss - mo[2] - km[2] * current])
             mag = W @ m
         elif kind == "imu":
             dt = 0.002 if last_t is None else (s.timestamp_ns - last_t) * 1e-9

@@ -24,6 +24,7 @@ from firmware.bridge.records import RECORD_SIZE
 _MAGIC = 0x4D435252  # "MCRR"
 _HDR = struct.Struct("<IIII")
 _U32 = struct.Struct("<I")
+_pack_u32 = _U32.pack_into
 HEADER_SIZE = 64
 MASK = 0xFFFFFFFF
 
@@ -92,9 +93,15 @@ class RingWriter:
 
     def write(self, packer: struct.Struct, *values: object) -> None:
         """Pack ``values`` with ``packer`` into the next slot and publish it."""
-        buf, off = self.slot_view()
-        packer.pack_into(buf, off, *values)
-        self.commit()
+        n = self._n
+        buf = self._buf
+        off = HEADER_SIZE + (n % self._cap) * self._slot
+        _pack_u32(buf, off, (2 * n + 1) & MASK)
+        packer.pack_into(buf, off + 4, *values)
+        _pack_u32(buf, off, (2 * n + 2) & MASK)
+        n += 1
+        self._n = n
+        _pack_u32(buf, 12, n & MASK)
 
     @property
     def written(self) -> int:
@@ -116,6 +123,12 @@ class RingReader:
         self._n = 0
         self.dropped = 0  # records overwritten before they were read
         self.torn = 0  # reads that raced a writer and were retried
+
+    def start_at_oldest(self) -> None:
+        """Begin with the oldest record still in the ring, without counting the ones the
+        writer overwrote before this reader existed as dropped (a companion attaching late)."""
+        w = _U32.unpack_from(self._buf, 12)[0]
+        self._n = (w - min(w, self._cap)) & MASK
 
     def pending(self) -> int:
         w = _U32.unpack_from(self._buf, 12)[0]

@@ -38,8 +38,9 @@ Horizontal errors are expressed in the heading frame (rotated by the yaw angle),
 "longitudinal" is along the vehicle's x axis as the subsystem split of §3 assumes (it reduces
 to the paper's inertial x at ``psi = 0``). ``L`` and ``Y`` (aileron forces of the pitch and
 roll pairs, ``tau_theta = l_r L_p``, ``tau_phi = l_r L_r``, all fin forces included) are
-``I u / l_r`` of the previous step; ``M_bar, L_bar`` from the fins' flow angle due to the body's velocity and rates (the
-linearised eq. 9 moments: a fin below the CG in a sideslip rolls the vehicle into it); ``N_bar = 0`` (no yaw aerodynamic moment in hover).
+``I u / l_r`` of the previous step; ``M_bar, L_bar`` from the fins' flow angle due to
+the body's velocity and rates (the linearised eq. 9 moments: a fin below the CG in a
+sideslip rolls the vehicle into it); ``N_bar = 0`` (no yaw aerodynamic moment in hover).
 """
 
 from __future__ import annotations
@@ -230,7 +231,8 @@ class McrBacksteppingController:
         tau_phi = self.ixx * u_phi - l_bar
         epsi = psi - (-sp.yaw_rad)
         epsi = (epsi + math.pi) % (2.0 * math.pi) - math.pi
-        tau_psi = self.izz * (-self.kpsi1 * epsi - self.kpsi2 * (psid + sp.yaw_rate_rad_s))  # eq. 27
+        # eq. 27
+        tau_psi = self.izz * (-self.kpsi1 * epsi - self.kpsi2 * (psid + sp.yaw_rate_rad_s))
         # total fin forces (control + aerodynamic part): L = I_yy u_theta / l_r, Y likewise
         self.l_prev = self.iyy * u_theta / lr
         self.y_prev = self.ixx * u_phi / lr

@@ -68,6 +68,7 @@ class QuadSosmController:
             tbg_delta=delta,
             hover_n=self.hover_n if int(g("QSM_HOVER_PRE")) == 1 else 0.0,
             tilt_max_rad=float(g("QSM_TILT_MAX")),
+            u3_min_n=float(g("QSM_U3_MIN")) * self.hover_n,
             udot_mode=int(g("QSM_UDOT_MODE")),
             udot_tau_s=float(g("QSM_UDOT_TAU")),
             boundary=float(g("QSM_POS_BL")),

@@ -47,7 +47,6 @@ from firmware.control.sosm_attitude import switch
 from firmware.control.tbg import TimeBaseGenerator
 from hal.frames import quat_from_euler
 
-
 UDOT_PAPER = 0  # u' = K_d gamma sgn(S_q), as printed
 UDOT_EQUIVALENT = 1  # sgn(S_q) replaced by its equivalent (low-pass) value
 UDOT_NONE = 2  # no feed-forward rate: w_d = 0

@@ -1,0 +1,123 @@
+"""``mcr sil``: run a software-in-the-loop flight (lockstep by default)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from firmware.errors import McrError, ScenarioError
+
+
+def _duration(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"duration {text!r} is not a number") from None
+    if not math.isfinite(v) or v < 0.0:
+        raise argparse.ArgumentTypeError(f"duration must be >= 0 seconds, got {text}")
+    return v
+
+
+def _param(text: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"parameter {text!r} must be NAME=VALUE")
+    name, value = text.split("=", 1)
+    return name.strip(), value.strip()
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sil", help="run a SIL flight", description=__doc__)
+    p.add_argument("--scenario", default="hover-recovery", help="scenario name (see --list)")
+    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    p.add_argument("--duration", type=_duration, default=None,
+                   help="seconds after release (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same flight)")
+    p.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
+    p.add_argument("--vehicle", default=None, help="vehicle file (TOML) instead of the shipped one")
+    p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="override a parameter (repeatable)")
+    p.add_argument("--physics-hz", type=int, default=500, help="physics rate, >= 500 Hz")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=run)
+
+
+def _list() -> int:
+    from sil.scenarios import SCENARIOS
+
+    for name, sc in sorted(SCENARIOS.items()):
+        print(f"{name:24s} {sc.description} (default {sc.default_duration_s:g} s)")
+    return 0
+
+
+def _params(overrides: list[tuple[str, str]]):  # type: ignore[no-untyped-def]
+    from firmware.errors import ParamError
+    from firmware.param_defs import default_table
+
+    table = default_table()
+    values: dict[str, object] = {}
+    for name, text in overrides:
+        d = table.definition(name)
+        try:
+            values[name] = int(text) if d.type is int else float(text)
+        except ValueError:
+            raise ParamError(f"parameter {name}: {text!r} is not a number") from None
+    table.update(values)
+    return table
+
+
+def write_json_atomic(path: Path, data: object) -> None:
+    """Write JSON via a temporary file + rename, so a reader never sees half a file."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise McrError(f"cannot write summary {path}: {exc.strerror}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.list:
+        return _list()
+    from firmware.airframe import load_vehicle
+    from sil.runner import run_scenario
+    from sil.scenarios import SCENARIOS
+
+    if args.scenario not in SCENARIOS:
+        known = ", ".join(sorted(SCENARIOS))
+        raise ScenarioError(f"unknown scenario {args.scenario!r} (known: {known})")
+    if args.physics_hz < 500:
+        raise ScenarioError(f"--physics-hz must be >= 500, got {args.physics_hz}")
+    vehicle = load_vehicle(args.vehicle) if args.vehicle else None
+    params = _params(args.param)
+    progress = not args.quiet and sys.stderr.isatty()
+    if not args.quiet:
+        print(f"mcr sil: scenario {args.scenario}, seed {args.seed}", file=sys.stderr)
+    summary, _ = run_scenario(args.scenario, args.duration, seed=args.seed, vehicle=vehicle,
+                              params=params, physics_hz=args.physics_hz, progress=progress)
+    print_result(summary)
+    if args.summary is not None:
+        write_json_atomic(args.summary, summary)
+        print(f"summary: {args.summary}")
+    return 0 if summary["passed"] else 1
+
+
+def print_result(s: dict) -> None:
+    verdict = "PASSED" if s["passed"] else "FAILED"
+    st, fa, mx = s["settle_time_s"], s["final_abs_deg"], s["max_abs_deg"]
+    print(f"{s['scenario']}: {verdict} ({s['duration_s']:g} s simulated, "
+          f"{s['real_time_factor']}x real time)")
+    for ax in ("roll", "pitch", "yaw"):
+        print(f"  {ax:5s} settled at {st[ax]:6.3f} s   final {fa[ax]:7.4f} deg   "
+              f"max {mx[ax]:7.3f} deg")
+    print(f"  altitude error {s['altitude_error_m']:.4f} m")

@@ -1,0 +1,128 @@
+"""Physics of the MCR model (mcr-coaxial-helicopter.md sec. 2.2)."""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from firmware.airframe import load_vehicle
+from hal.frames import G, quat_from_euler, quat_rotate
+from sil.mcr_dynamics import McrDynamics
+
+
+def vehicle(cd0=None, area=None, drag=True):
+    v = load_vehicle("mcr")
+    fins = v.fins
+    if cd0 is not None:
+        fins = replace(fins, cd0=cd0)
+    if area is not None:
+        fins = replace(fins, area_m2=area)
+    body = v.body if drag else replace(v.body, drag_area_xy_m2=0.0, drag_area_z_m2=0.0)
+    return replace(v, fins=fins, body=body)
+
+
+def spin(m, w1, w2=None):
+    w2 = w1 if w2 is None else w2
+    m.w1 = m.w1_cmd = w1
+    m.w2 = m.w2_cmd = w2
+
+
+def test_hover_equilibrium_thrust_equals_weight():
+    m = McrDynamics(vehicle(cd0=0.0))  # no fin drag: T_c = m g holds exactly
+    spin(m, m.hover_speed())
+    assert m.thrust() == pytest.approx(m.m * G, rel=1e-12)
+    for _ in range(1000):
+        m.step(0.002)
+    assert abs(m.vd) < 1e-9 and abs(m.pd) < 1e-9
+    assert m.sf_z == pytest.approx(-G, rel=1e-9)
+
+
+def test_hover_with_fin_drag_needs_eq9_drag():
+    m = McrDynamics(vehicle())
+    v = m
+    spin(m, m.hover_speed())
+    m.step(0.002)
+    # D = 2 pairs * 1/2 rho v_h^2 S C_D0 with v_h^2 = T_c / (2 rho A) (eqs. 8-9)
+    vh2 = m.thrust() / (2.0 * v.rho * v.area)
+    drag = 2 * 0.5 * v.rho * vh2 * v.fin_s * v.fin_cd0
+    assert m.vd / 0.002 == pytest.approx(drag / m.m, rel=1e-3)
+
+
+def test_free_fall():
+    m = McrDynamics(vehicle(drag=False, area=1e-12))
+    for _ in range(500):
+        m.step(0.002)
+    assert m.vd == pytest.approx(G * 1.0, rel=1e-9)
+    assert m.pd == pytest.approx(0.5 * G * 1.0, rel=1e-9)
+    assert max(abs(m.sf_x), abs(m.sf_y), abs(m.sf_z)) < 1e-9
+
+
+def test_torque_free_rotation_conserves_momentum_and_energy():
+    m = McrDynamics(vehicle(area=1e-12, drag=False))  # no aerodynamics, rotors stopped
+    m.p, m.q, m.r = 1.0, -2.0, 3.0
+    m.g = 0.0
+
+    def inertial_momentum():
+        hx, hy, hz = m.angular_momentum_body()
+        return quat_rotate(m.qw, m.qx, m.qy, m.qz, hx, hy, hz)
+
+    def energy():
+        return 0.5 * (m.ixx * m.p**2 + m.iyy * m.q**2 + m.izz * m.r**2)
+
+    h0, e0 = inertial_momentum(), energy()
+    for _ in range(2000):
+        m.step(0.001)
+    h1 = inertial_momentum()
+    for a, b in zip(h0, h1, strict=True):
+        assert a == pytest.approx(b, abs=1e-6 * max(map(abs, h0)))
+    assert energy() == pytest.approx(e0, rel=1e-6)
+
+
+def test_gyroscopic_moment_sign_matches_paper():
+    # Paper frame: Gamma_gyro,x = q (I_r1 w1 - I_r2 w2). Upper rotor only, body pitching.
+    m = McrDynamics(vehicle(area=1e-12, drag=False))
+    m.g = 0.0
+    spin(m, 1000.0, 0.0)
+    m.kt = m.kq = 0.0  # isolate the gyroscopic term
+    m.q = 0.5  # FRD pitch rate; paper q_p = -q
+    m.step(1e-4)
+    # FRD roll acceleration = paper's: q_p * I_r * w1 / I_xx = -0.5 * I_r * 1000 / I_xx
+    expected = -0.5 * m.ir * 1000.0 / m.ixx
+    assert m.p / 1e-4 == pytest.approx(expected, rel=1e-2)
+
+
+@pytest.mark.parametrize("axis", ["roll", "pitch"])
+def test_aileron_moment_sign(axis):
+    m = McrDynamics(vehicle())
+    spin(m, m.hover_speed())
+    if axis == "roll":
+        m.d_roll = 0.1
+    else:
+        m.d_pitch = 0.1
+    m.step(0.002)
+    rate = m.p if axis == "roll" else m.q
+    assert rate > 0.0  # positive deflection, positive FRD moment
+    # magnitude from eq. 9: tau = l_r * 1/2 rho v_h^2 S a delta
+    vh2 = m.thrust() / (2 * m.rho * m.area)
+    tau = m.lr * 0.5 * m.rho * vh2 * m.fin_s * m.fin_a * 0.1
+    inertia = m.ixx if axis == "roll" else m.iyy
+    assert rate / 0.002 == pytest.approx(tau / inertia, rel=0.05)
+
+
+def test_yaw_reaction_sign():
+    m = McrDynamics(vehicle())
+    w = m.hover_speed()
+    spin(m, w * 1.1, w * 0.9)  # upper rotor (spin +z FRD, clockwise from above) faster
+    m.step(0.002)
+    # its drag torque reacts on the body about -z: yaw rate negative (counter-clockwise)
+    assert m.r < 0.0
+    assert m.r / 0.002 == pytest.approx(-m.kq * ((1.1 * w) ** 2 - (0.9 * w) ** 2) / m.izz,
+                                        rel=0.02)
+
+
+def test_tilted_thrust_accelerates_horizontally():
+    m = McrDynamics(vehicle(drag=False, area=1e-12))
+    m.set_attitude(*quat_from_euler(0.0, math.radians(10.0), 0.0))  # nose up (FRD)
+    spin(m, m.hover_speed())
+    m.step(0.002)
+    assert m.vn < 0.0  # nose up tilts the thrust backwards (south)
