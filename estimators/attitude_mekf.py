@@ -31,8 +31,14 @@ Measurements (each a scalar sequential update, unit-vector H)
   not accelerating hard), with the noise inflated by ``(|f| - g)^2`` (EKF_ACC_ADAPT) in
   between. The heading is left untouched by gravity.
 * Heading: the calibrated field rotated into NED with the current attitude (tilt
-  compensation), ``dth_z = decl - atan2(m_e, m_n)``. Only yaw is corrected, so a disturbed
-  magnetometer cannot tilt the attitude (PX4 EKF2's heading fusion, ArduPilot's compass yaw).
+  compensation), innovation ``decl - atan2(m_e, m_n)``. Its exact Jacobian is not ``e3``: with
+  ``m_est = (I - [dth]x) m`` the computed heading changes by
+  ``-dth_z + m_d (m_n dth_x + m_e dth_y) / h^2`` (h the horizontal field), so
+  ``H = [-m_d m_n / h^2, -m_d m_e / h^2, 1]``. A tilt error therefore shows in the heading
+  innovation (by tan(inclination) ~ 2 at 63 deg) and the filter apportions it with the
+  covariance instead of turning it into a heading error. Only the one scalar (no vector
+  field fusion), gated, so a disturbed magnetometer moves the tilt only as far as its
+  heading-plane component is consistent with the covariance.
 
 The gyro is integrated every IMU sample (first-order quaternion step with renormalisation,
 exact to second order in the angle); the covariance prediction and the fusions run once per
@@ -268,23 +274,37 @@ class AttitudeMekf:
         self.C[8] = c8 + qb
 
     def _scalar_update(self, k: int, innov: float, r: float, gate2: float) -> float:
-        """Fuse a measurement of error component ``dth_k`` (k in 0..2) into the state.
+        """Fuse a measurement of error component ``dth_k`` (k in 0..2): H = unit vector."""
+        if k == 0:
+            return self._update(1.0, 0.0, 0.0, innov, r, gate2)
+        if k == 1:
+            return self._update(0.0, 1.0, 0.0, innov, r, gate2)
+        return self._update(0.0, 0.0, 1.0, innov, r, gate2)
+
+    def _update(
+        self, h0: float, h1: float, h2: float, innov: float, r: float, gate2: float
+    ) -> float:
+        """Fuse a scalar measurement with H = [h0, h1, h2, 0, 0, 0] (NED rotation error).
 
         Returns the test ratio innov^2 / (gate2 S); nothing changes when it exceeds 1.
         The error is applied to q and b at once (reset), so a following update starts from
         a zero error state as the sequential form requires.
         """
         A, B, C = self.A, self.B, self.C
-        S = A[4 * k] + r
+        # u = A h (attitude part of P H^T), v = B^T h (bias part)
+        u0 = A[0] * h0 + A[1] * h1 + A[2] * h2
+        u1 = A[3] * h0 + A[4] * h1 + A[5] * h2
+        u2 = A[6] * h0 + A[7] * h1 + A[8] * h2
+        v0 = B[0] * h0 + B[3] * h1 + B[6] * h2
+        v1 = B[1] * h0 + B[4] * h1 + B[7] * h2
+        v2 = B[2] * h0 + B[5] * h1 + B[8] * h2
+        S = h0 * u0 + h1 * u1 + h2 * u2 + r
         ratio = innov * innov / (gate2 * S)
         if ratio > 1.0:
             self._dx = self._dy = self._dz = 0.0
             return ratio
-        # u = P[:, k] split in the attitude (A column) and bias (B row) parts
-        u0, u1, u2 = A[k], A[3 + k], A[6 + k]
-        v0, v1, v2 = B[3 * k], B[3 * k + 1], B[3 * k + 2]
         s = 1.0 / S
-        # Covariance: P -= u u^T / S (symmetric rank-1 downdate)
+        # Covariance: P -= (P H^T)(P H^T)^T / S (symmetric rank-1 downdate)
         su0, su1, su2 = u0 * s, u1 * s, u2 * s
         A[0] -= su0 * u0
         A[1] -= su0 * u1
@@ -310,7 +330,7 @@ class AttitudeMekf:
         C[5] -= sv1 * v2
         C[8] -= sv2 * v2
         C[3], C[6], C[7] = C[1], C[2], C[5]
-        # State correction dx = u * innov / S, applied: q <- dq(dth) q, b <- b + db
+        # State correction dx = P H^T innov / S, applied: q <- dq(dth) q, b <- b + db
         g = innov * s
         self._dx, self._dy, self._dz = g * u0, g * u1, g * u2
         ex, ey, ez = 0.5 * g * u0, 0.5 * g * u1, 0.5 * g * u2
@@ -374,6 +394,7 @@ class AttitudeMekf:
         tz = 2.0 * (x * my - y * mx)
         mn = mx + w * tx + (y * tz - z * ty)
         me = my + w * ty + (z * tx - x * tz)
+        md = mz + w * tz + (x * ty - y * tx)
         h2 = mn * mn + me * me
         if h2 < 1e-8:
             self.heading_rejected += 1
@@ -385,7 +406,10 @@ class AttitudeMekf:
             self.heading_aligned = True
             return True
         r = self.mag_noise * self.mag_noise / h2
-        ratio = self._scalar_update(2, innov, r, self.mag_gate2)
+        # H of the tilt-compensated heading: a tilt error rotates the field's vertical part
+        # into the horizontal plane, d(heading)/d(dth) = [m_d m_n, m_d m_e, -h^2] / h^2.
+        k = md / h2
+        ratio = self._update(-k * mn, -k * me, 1.0, innov, r, self.mag_gate2)
         self.heading_ratio = ratio
         if ratio > 1.0:
             self.heading_rejected += 1

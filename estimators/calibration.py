@@ -275,3 +275,30 @@ def fit_mag_ellipsoid(
         float(F),
         float(np.sqrt(np.mean(res * res))),
     )
+
+
+# --------------------------------------------------------------------------- compass-motor
+def fit_mag_current(
+    currents_a: Sequence[float], fields: Sequence[tuple[float, float, float]]
+) -> dict[str, float]:
+    """Field disturbance per ampere of motor current (gauss/A, body FRD) from a run with the
+    vehicle held still while the throttle is swept (ArduPilot's compassmot procedure).
+
+    Linear least squares of each field axis on ``[1, I]``: the intercept is the undisturbed
+    field, the slope the coefficient. Needs a current sweep of at least 2 A.
+    """
+    import numpy as np
+
+    i = np.asarray(currents_a, dtype=float)
+    m = np.asarray(fields, dtype=float)
+    if i.ndim != 1 or m.shape != (len(i), 3) or len(i) < 20:
+        raise CalibrationError("compass-motor fit needs >= 20 (current, field) pairs")
+    if not (np.all(np.isfinite(i)) and np.all(np.isfinite(m))):
+        raise CalibrationError("compass-motor fit: non-finite samples")
+    if float(np.ptp(i)) < 2.0:
+        raise CalibrationError("compass-motor fit: sweep the throttle over at least 2 A")
+    A = np.column_stack([np.ones_like(i), i])
+    coef, *_ = np.linalg.lstsq(A, m, rcond=None)
+    k = coef[1]
+    return {"CAL_MAG_MOT_X": float(k[0]), "CAL_MAG_MOT_Y": float(k[1]),
+            "CAL_MAG_MOT_Z": float(k[2])}

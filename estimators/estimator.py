@@ -2,7 +2,7 @@
 boot calibration, input checks and health, behind one facade.
 
 Call pattern (firmware/loop.py): ``update_imu`` for every IMU sample, ``update_mag`` /
-``update_baro`` / ``update_position`` whenever a sample arrives (they only validate, calibrate
+``update_baro`` / ``update_position`` / ``update_battery`` whenever a sample arrives (they only validate, calibrate
 and queue; fusion happens on IMU ticks), and ``output(state)`` to fill the preallocated
 :class:`firmware.state.EstimatorState`.
 
@@ -40,7 +40,7 @@ from estimators.params import defaults
 from estimators.vertical_kf import VerticalKf, baro_altitude
 from firmware.state import EstimatorState
 from hal.frames import G
-from hal.types import BaroSample, ImuSample, MagSample, PositionSample
+from hal.types import BaroSample, BatterySample, ImuSample, MagSample, PositionSample
 
 _MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
 _P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
@@ -104,6 +104,7 @@ class Estimator:
         xx, yy, zz = p("CAL_MAG_SI_XX"), p("CAL_MAG_SI_YY"), p("CAL_MAG_SI_ZZ")
         xy, xz, yz = p("CAL_MAG_SI_XY"), p("CAL_MAG_SI_XZ"), p("CAL_MAG_SI_YZ")
         self.mag_w = (xx, xy, xz, xy, yy, yz, xz, yz, zz)
+        self.mag_mot = (p("CAL_MAG_MOT_X"), p("CAL_MAG_MOT_Y"), p("CAL_MAG_MOT_Z"))
         self.mag_field = p("EKF_MAG_FIELD")
         self.mag_ftol = p("EKF_MAG_FTOL")
         self.init_time = p("EKF_INIT_TIME")
@@ -145,6 +146,8 @@ class Estimator:
         self._imu_rejected_cycle = False
         # initialisation accumulators
         self._init_sum = [0.0, 0.0, 0.0]
+        self._init_mag = [0.0, 0.0, 0.0]
+        self._init_mag_n = 0
         self._init_n = 0
         self._init_t = 0.0
         # queued samples (newest wins)
@@ -153,6 +156,7 @@ class Estimator:
         self._mag_seen = False
         self._mag_ns = 0
         self._mag_bad_cycle = False
+        self._current_a = 0.0
         self._baro_pending = False
         self._baro_alt = 0.0
         self._baro_seen = False
@@ -237,15 +241,17 @@ class Estimator:
         return True
 
     def update_mag(self, s: MagSample) -> bool:
-        """Queue a field sample (gauss, FRD) after hard/soft-iron correction."""
+        """Queue a field sample (gauss, FRD), corrected ``m = W (raw - offset - k I)``: hard
+        iron ``offset`` (CAL_MAG_OFF_*), motor-current disturbance ``k I`` (CAL_MAG_MOT_*, I from
+        :meth:`update_battery`), soft iron ``W`` (CAL_MAG_SI_*)."""
         x, y, z = s.x_gauss, s.y_gauss, s.z_gauss
         if not (abs(x) < _MAG_SAT and abs(y) < _MAG_SAT and abs(z) < _MAG_SAT):
             self.rejected.mag += 1
             return False
-        o, w = self.mag_off, self.mag_w
-        x -= o[0]
-        y -= o[1]
-        z -= o[2]
+        o, w, k, i = self.mag_off, self.mag_w, self.mag_mot, self._current_a
+        x -= o[0] + k[0] * i
+        y -= o[1] + k[1] * i
+        z -= o[2] + k[2] * i
         mx = w[0] * x + w[1] * y + w[2] * z
         my = w[3] * x + w[4] * y + w[5] * z
         mz = w[6] * x + w[7] * y + w[8] * z
@@ -253,6 +259,20 @@ class Estimator:
         self._mag_pending = True
         self._mag_seen = True
         self._mag_ns = s.timestamp_ns
+        if not self.att.initialised:
+            si = self._init_mag
+            si[0] += mx
+            si[1] += my
+            si[2] += mz
+            self._init_mag_n += 1
+        return True
+
+    def update_battery(self, s: BatterySample) -> bool:
+        """Motor/battery current (A) for the compass-motor compensation (CAL_MAG_MOT_*)."""
+        i = s.current_a
+        if not abs(i) < 1000.0:
+            return False
+        self._current_a = i
         return True
 
     def update_baro(self, s: BaroSample) -> bool:
@@ -298,7 +318,10 @@ class Estimator:
         if not self._mag_seen and self._init_t < self.init_time + self.mag_wait:
             return
         n = self._init_n
-        mag = self._mag if self._mag_seen else None
+        mag = None
+        if self._init_mag_n:
+            m, k = self._init_mag, 1.0 / self._init_mag_n
+            mag = (m[0] * k, m[1] * k, m[2] * k)
         self.att.initialise(si[0] / n, si[1] / n, si[2] / n, mag, (0.0, 0.0, 0.0),
                             self.bias_init_std)
         self._mag_pending = False

@@ -4,16 +4,17 @@ health). The lead's :mod:`firmware.param_defs` includes :data:`PARAMS`.
 Default noise figures and their sources:
 
 * Gyro white noise: MPU-9250 product specification rev 1.1 table 1, 0.01 dps/sqrt(Hz)
-  = 1.75e-4 rad/s/sqrt(Hz). The filter uses a larger figure (EKF_GYR_NOISE = 5e-3 rad/s/sqrt(Hz))
-  because on the airframe the rotor vibration (100-300 Hz, aliased at 500 Hz sampling),
-  quantisation (1/65.5 dps) and scale-factor error dominate the white-noise floor; PX4 EKF2 uses
-  1.5e-2 rad/s (EKF2_GYR_NOISE) for the same reason.
+  = 1.75e-4 rad/s/sqrt(Hz). The filter uses about three times that (EKF_GYR_NOISE =
+  5e-4 rad/s/sqrt(Hz)) for quantisation (1/65.5 dps), scale-factor error and the residual of
+  the rotor vibration. Tuned on the benchmark recordings (``mcr bench estimators``): 5e-3
+  (PX4-like) lets manoeuvre accelerations and magnetometer noise into the attitude (aggressive:
+  4.2 deg RMS), 5e-4 gives 1.1 deg; below that the bias tracking slows.
 * Gyro bias random walk: the datasheet gives none; 1e-4 rad/s^2/sqrt(Hz) covers the
   temperature drift of a MEMS gyro warming up (a few dps over minutes); PX4 uses 1e-3.
 * Accelerometer as a gravity reference: the white noise (300 ug/sqrt(Hz)) is negligible
   against the vehicle's own accelerations; EKF_ACC_NOISE is the RMS non-gravitational
-  specific force the filter tolerates as noise (0.35 m/s^2, PX4 EKF2_GRAV_NOISE default 1.0
-  for a larger, faster vehicle). Larger deviations are down-weighted (EKF_ACC_ADAPT) and
+  specific force the filter tolerates as noise (0.7 m/s^2, PX4 EKF2_GRAV_NOISE default 1.0
+  for a larger, faster vehicle; 0.35 was 0.1-0.2 deg worse on the manoeuvring recordings). Larger deviations are down-weighted (EKF_ACC_ADAPT) and
   beyond EKF_ACC_GATE of 1 g ignored.
 * Magnetometer: AK8963 datasheet 0.15 uT/LSB, noise ~0.4 uT = 0.004 G; EKF_MAG_NOISE adds
   calibration residual and motor-current disturbance (0.01 G).
@@ -38,10 +39,10 @@ def _i(name: str, default: int, lo: int, hi: int, unit: str, desc: str) -> Param
 
 PARAMS: tuple[ParamDef, ...] = (
     # --- attitude MEKF ---
-    _f("EKF_GYR_NOISE", 5.0e-3, 1.0e-5, 1.0, "rad/s/rtHz", "gyro rate noise density"),
+    _f("EKF_GYR_NOISE", 5.0e-4, 1.0e-5, 1.0, "rad/s/rtHz", "gyro rate noise density"),
     _f("EKF_GYR_BWALK", 1.0e-4, 1.0e-7, 1.0e-1, "rad/s2/rtHz", "gyro bias random walk"),
     _f("EKF_GYR_BINIT", 0.02, 1.0e-4, 0.5, "rad/s", "initial gyro bias std (no boot cal)"),
-    _f("EKF_ACC_NOISE", 0.35, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
+    _f("EKF_ACC_NOISE", 0.7, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
     _f("EKF_ACC_ADAPT", 4.0, 0.0, 100.0, "", "R inflation per (|f|-g)^2/noise^2"),
     _f("EKF_ACC_GATE", 0.15, 0.01, 1.0, "g", "accel not fused when ||f|-g| above this"),
     _f("EKF_MAG_NOISE", 0.01, 1.0e-4, 1.0, "gauss", "magnetometer noise per axis"),
@@ -52,7 +53,7 @@ PARAMS: tuple[ParamDef, ...] = (
     _i("EKF_DIV", 5, 1, 50, "", "IMU samples per filter cycle (500/5 = 100 Hz)"),
     _f("EKF_DT_MIN", 2.0e-4, 1.0e-5, 0.01, "s", "smallest accepted IMU dt"),
     _f("EKF_DT_MAX", 0.02, 1.0e-3, 0.5, "s", "IMU dt clamp (missed samples)"),
-    _f("EKF_INIT_TIME", 0.1, 0.0, 5.0, "s", "accel averaging before attitude init"),
+    _f("EKF_INIT_TIME", 0.5, 0.0, 5.0, "s", "accel/mag averaging before init"),
     _f("EKF_MAG_WAIT", 0.5, 0.0, 10.0, "s", "wait for mag before init without it"),
     _f("IMU_GYR_SAT", 8.6, 0.1, 40.0, "rad/s", "gyro sample rejected at/above this"),
     _f("IMU_ACC_SAT", 78.0, 1.0, 320.0, "m/s^2", "accel sample rejected at/above this"),
@@ -93,6 +94,9 @@ PARAMS: tuple[ParamDef, ...] = (
     _f("CAL_MAG_SI_XY", 0.0, -2.0, 2.0, "", "mag soft-iron matrix xy (=yx)"),
     _f("CAL_MAG_SI_XZ", 0.0, -2.0, 2.0, "", "mag soft-iron matrix xz (=zx)"),
     _f("CAL_MAG_SI_YZ", 0.0, -2.0, 2.0, "", "mag soft-iron matrix yz (=zy)"),
+    _f("CAL_MAG_MOT_X", 0.0, -0.1, 0.1, "gauss/A", "mag x disturbance per motor amp"),
+    _f("CAL_MAG_MOT_Y", 0.0, -0.1, 0.1, "gauss/A", "mag y disturbance per motor amp"),
+    _f("CAL_MAG_MOT_Z", 0.0, -0.1, 0.1, "gauss/A", "mag z disturbance per motor amp"),
     _i("CAL_GYRO_BOOT", 1, 0, 1, "", "measure gyro offset at boot when still"),
     _f("CAL_STILL_TIME", 1.0, 0.1, 30.0, "s", "stillness needed for boot gyro cal"),
     _f("CAL_STILL_GYR", 0.02, 1.0e-4, 1.0, "rad/s", "gyro window std limit for still"),
