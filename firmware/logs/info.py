@@ -3,9 +3,10 @@
 Rates are measured (messages per second between the first and last message of a topic).
 A *gap* is an interval between consecutive messages longer than 2.5 times the topic's
 median interval, for periodic topics only (at least 10 intervals, 90 % of them within
-+-50 % of the median: events and notices are not periodic); the messages it stands for, ``round(dt / median) - 1``, are counted as
-*missing*. *Sequence drops* are holes in a channel's MCAP sequence numbers (the logger
-numbers each channel 1, 2, 3...: a hole means lost chunks). The logger's own counters
++-50 % of the median: events and notices are not periodic); the messages it stands for,
+``round(dt / median) - 1``, are counted as *missing*. *Sequence drops* are holes in a
+channel's MCAP sequence numbers (the logger numbers each channel 1, 2, 3...: a hole means
+lost chunks). The logger's own counters
 (``/mcr/logger``: messages dropped while the disk failed, records the companion lost in the
 RT ring) are reported from its last status message.
 """

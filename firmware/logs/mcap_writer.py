@@ -31,7 +31,7 @@ from firmware.logs.mcap_format import MSG_HEAD, Op
 try:
     import zstandard
 except ImportError:  # pragma: no cover - a declared dependency
-    zstandard = None
+    zstandard = None  # type: ignore[assignment]
 
 LIBRARY = "mcr-flight logs"
 _LITTLE = sys.byteorder == "little"
@@ -103,7 +103,11 @@ class McapWriter:
         self._start_time = 0
         self._end_time = 0
         self.stats = WriterStats()
-        self._reset_chunk()
+        self._chunk = bytearray()
+        self._index: dict[int, array[int]] = {}
+        self._n = 0
+        self._c_start = 0
+        self._c_end = 0
 
     # --- registration -------------------------------------------------------------------
 
@@ -288,7 +292,7 @@ class McapWriter:
 
     def _reset_chunk(self) -> None:
         self._chunk = bytearray()
-        self._index: dict[int, array[int]] = {}
+        self._index = {}
         self._n = 0
         self._c_start = 0
         self._c_end = 0

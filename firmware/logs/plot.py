@@ -163,6 +163,10 @@ def plot_log(path: str, out_dir: str | Path) -> list[Path]:
     return written
 
 
+def _int(v: object) -> int:
+    return int(v) if isinstance(v, (int, float)) else 0
+
+
 def _mode_name(m: object) -> str:
     try:
         from firmware.modes import Mode
@@ -182,14 +186,14 @@ def _timing_figure(plt, log: FlightLog, tele: Topic):  # type: ignore[no-untyped
         last = {k: v[-1] for k, v in timing.columns.items()}
         for ax, prefix, title in ((a, "lat_c", "wake-up latency"),
                                   (b, "exec_c", "execution time")):
-            counts = [int(last.get(f"{prefix}{i}") or 0) for i in range(len(labels))]
+            counts = [_int(last.get(f"{prefix}{i}")) for i in range(len(labels))]
             ax.bar(range(len(labels)), counts)
             ax.set_xticks(range(len(labels)), labels)
             ax.set_yscale("log" if max(counts, default=0) > 0 else "linear")
             ax.set_ylabel("ticks")
             ax.set_xlabel("us")
-            ax.set_title(f"loop {title} ({int(last.get('ticks') or 0)} ticks, "
-                         f"{int(last.get('overruns') or 0)} overruns)")
+            ax.set_title(f"loop {title} ({_int(last.get('ticks'))} ticks, "
+                         f"{_int(last.get('overruns'))} overruns)")
             ax.grid(True, alpha=0.3)
         return fig
     fig, ax = plt.subplots(figsize=(8, 4))

@@ -157,8 +157,8 @@ def encode(reg: Registry, m: MessageDef, values: Mapping[str, object]) -> bytes:
         v = values.get(f.name)
         if v is None:
             continue
-        items = v if f.repeated else (v,)
-        for item in items:  # type: ignore[union-attr]
+        items: Iterable[object] = v if f.repeated else (v,)  # type: ignore[assignment]
+        for item in items:
             out += _encode_field(reg, f, item)
     return bytes(out)
 
@@ -283,18 +283,18 @@ class Decoder:
                 pos += length
             else:
                 raise ProtobufError(f"unsupported wire type {wire}")
-            f = by_num.get(number)
-            if f is None:
+            fd = by_num.get(number)
+            if fd is None:
                 continue
-            if f.repeated and wire == 2 and f.type not in ("string", "bytes", "message"):
-                vals = self._unpack_packed(f, value)  # type: ignore[arg-type]
-                out[f.name].extend(vals)  # type: ignore[attr-defined]
+            if fd.repeated and wire == 2 and fd.type not in ("string", "bytes", "message"):
+                vals = self._unpack_packed(fd, value)  # type: ignore[arg-type]
+                out[fd.name].extend(vals)  # type: ignore[attr-defined]
                 continue
-            v = self._convert(f, wire, value)
-            if f.repeated:
-                out[f.name].append(v)  # type: ignore[attr-defined]
+            v = self._convert(fd, wire, value)
+            if fd.repeated:
+                out[fd.name].append(v)  # type: ignore[attr-defined]
             else:
-                out[f.name] = v
+                out[fd.name] = v
         return out
 
     def _convert(self, f: Field, wire: int, value: object) -> object:

@@ -259,7 +259,7 @@ def replay(path: str, vehicle_name: str | None = None) -> ReplayResult:
             if cmd in setpoint_cmds and got == 0:
                 t = tick.telemetry
                 sp = loop.sp
-                sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad = (
+                sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad = (  # type: ignore[attr-defined]
                     t[idx["sp_n_m"]], t[idx["sp_e_m"]], t[idx["sp_d_m"]], t[idx["sp_yaw_rad"]])
             res.commands_replayed += 1
         for pi in tick.params:
@@ -294,6 +294,7 @@ def replay(path: str, vehicle_name: str | None = None) -> ReplayResult:
             res.first_mismatch_t_s = (tick.now_ns - ticks[0].now_ns) / 1e9
             res.first_mismatch_fields = diff
     res.bit_exact = res.identical_ticks == res.ticks
-    if not all(math.isfinite(float(t.telemetry[idx["motor0"]])) for t in ticks[:1]):
+    if not all(math.isfinite(float(t.telemetry[idx["motor0"]]))  # type: ignore[arg-type]
+               for t in ticks[:1]):
         res.notes.append("non-finite actuator values in the log")
     return res

@@ -22,7 +22,7 @@ from firmware.logs.mcap_format import MAGIC, MSG_BODY, REC_HEAD, Cursor, Op, Tru
 try:
     import zstandard
 except ImportError:  # pragma: no cover
-    zstandard = None
+    zstandard = None  # type: ignore[assignment]
 
 
 class NotMcapError(ValueError):
