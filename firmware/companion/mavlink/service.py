@@ -134,6 +134,8 @@ class MavlinkService:
 
     def start(self, commands: CommandSink) -> None:
         self._sink = commands
+        if self.state_dir is not None:
+            self.state_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
         if self.param_path is not None:
             res = param_store.load_into(self.param_path, self.params)
             for problem in res.problems[:4]:
@@ -162,6 +164,7 @@ class MavlinkService:
     def poll(self, now_ns: int) -> None:
         self._now_ns = now_ns
         self.view.last_now_ns = now_ns
+        self.view.stamp_arrivals(now_ns)
         for i, link in enumerate(self.links):
             for frame, addr in link.receive():
                 self._handle_frame(i, link, frame, addr)
@@ -503,3 +506,49 @@ def default_state_dir() -> Path:
     if env:
         return Path(env)
     return Path.home() / ".local" / "state" / "mcr"
+
+
+# --- companion process plug-in (firmware.companion.process.SERVICE_PLUGINS) ----------------
+
+
+def add_arguments(p: object) -> None:
+    """Options of the MAVLink service on the companion's command line."""
+    import argparse
+
+    assert isinstance(p, argparse.ArgumentParser)
+    p.add_argument("--mavlink", action="append", default=None, metavar="SPEC",
+                   help="MAVLink link, repeatable: udp:HOST:PORT[:LPORT], udpin:HOST:PORT, "
+                        "serial:DEV[:BAUD], each optionally ',trusted' (SETUP_SIGNING allowed). "
+                        "Default from MAV_UDP_MODE/RPORT/LPORT: udp:127.0.0.1:14550:14580")
+    p.add_argument("--no-mavlink", action="store_true", help="no MAVLink links")
+    p.add_argument("--mavlink-state-dir", default=None,
+                   help="parameter file and signing key directory "
+                        "(default $MCR_STATE_DIR or ~/.local/state/mcr)")
+    p.add_argument("--mavlink-vehicle", default="mcr",
+                   help="vehicle file (name or path) whose mav_type the heartbeat reports")
+
+
+def default_links(params: ParamTable) -> list[LinkConfig]:
+    """The first UDP link as the MAV_UDP_* parameters describe it."""
+    lport = int(params["MAV_UDP_LPORT"])
+    if int(params["MAV_UDP_MODE"]) == 1:
+        return [LinkConfig("udpin", "127.0.0.1", lport, lport)]
+    return [LinkConfig("udp", "127.0.0.1", int(params["MAV_UDP_RPORT"]), lport)]
+
+
+def create_services(args: object) -> list[MavlinkService]:
+    from firmware.airframe import load_vehicle
+    from firmware.param_defs import default_table
+
+    from .links import parse_link_spec
+
+    if getattr(args, "no_mavlink", False):
+        return []
+    params = default_table()
+    state = Path(getattr(args, "mavlink_state_dir", None) or default_state_dir())
+    # The stored MAV_* values decide the links: read them before choosing.
+    param_store.load_into(state / "params.txt", params)
+    specs = getattr(args, "mavlink", None)
+    links = [parse_link_spec(s) for s in specs] if specs else default_links(params)
+    vehicle = load_vehicle(getattr(args, "mavlink_vehicle", "mcr"))
+    return [MavlinkService(params, links, mav_type=vehicle.mav_type, state_dir=state)]

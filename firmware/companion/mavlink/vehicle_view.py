@@ -94,6 +94,7 @@ class VehicleView:
     """Kind -> companion ``now_ns`` when its latest record arrived."""
     records: int = 0
     last_now_ns: int = 0
+    _fresh: set[int] = field(default_factory=set)
     throttle: float = 0.0
     """Latest MANUAL_CONTROL throttle from the GCS, 0..1 (pre-arm check)."""
 
@@ -114,8 +115,17 @@ class VehicleView:
         for name, v in zip(spec.fields, values, strict=False):
             target[name] = v  # type: ignore[assignment]
         self.stamp_ns[int(kind)] = timestamp_ns
-        self.received_ns[int(kind)] = self.last_now_ns
+        self._fresh.add(int(kind))
         self.records += 1
+
+    def stamp_arrivals(self, now_ns: int) -> None:
+        """Mark the kinds that arrived since the last poll as received at ``now_ns``.
+
+        Records are handed over before the poll that follows them, when the companion's
+        time is not known yet: they count as arrived at that poll's ``now_ns``."""
+        for k in self._fresh:
+            self.received_ns[k] = now_ns
+        self._fresh.clear()
 
     # --- derived ------------------------------------------------------------------------
 

@@ -6,9 +6,9 @@ import math
 
 from mavlink_rig import MS, M, is_type
 
+from estimators.health import EstimatorFlags
 from firmware.commands import CommandId
 from firmware.modes import Mode
-from estimators.health import EstimatorFlags
 
 ARM = M.MAV_CMD_COMPONENT_ARM_DISARM
 A = M.MAV_RESULT_ACCEPTED

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from mavlink_rig import MS, S, M, Rig
+from mavlink_rig import MS, M, Rig, S
 
 from firmware.commands import CommandId
 from firmware.modes import Mode

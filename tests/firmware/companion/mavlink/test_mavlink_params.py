@@ -203,15 +203,15 @@ def test_sigkill_during_saves_leaves_old_or_new_set(tmp_path):
 
     path = tmp_path / "params.txt"
     code = (
-        "import sys; sys.path.insert(0, %r)\n"
+        f"import sys; sys.path.insert(0, {os.path.dirname(__file__)!r})\n"
         "from pathlib import Path\n"
         "from mavlink_rig import make_table\n"
         "from firmware.companion import param_store\n"
-        "t = make_table(); p = Path(%r); i = 0\n"
+        f"t = make_table(); p = Path({str(path)!r}); i = 0\n"
         "print('go', flush=True)\n"
         "while True:\n"
-        "    t.set('TST_GAIN', float(i %% 2) + 1.0); param_store.save(p, t); i += 1\n"
-    ) % (os.path.dirname(__file__), str(path))
+        "    t.set('TST_GAIN', float(i % 2) + 1.0); param_store.save(p, t); i += 1\n"
+    )
     for k in range(6):
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
         assert proc.stdout is not None
