@@ -1,0 +1,112 @@
+"""``mcr hal probe --board FILE``: each device, whether it answered, its identity and health.
+
+The first command to run on a new board: it opens every bus of the board file, runs each
+chip's start-up (identity check, configuration, first samples) for up to ``--timeout``
+seconds and lists the result; outputs are opened at their safe values only. Exit status 0
+when every device answered with the right identity and is healthy, 1 otherwise (2 for a
+bad board file).
+
+``mcr hal sil --scenario hover-recovery``: the same SIL flight as ``mcr sil``, with the
+sensors read through the real drivers from register-level emulated chips
+(HAL-in-the-loop, :mod:`sil.emulated.backend`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+
+def probe(board_file: str, timeout_s: float = 2.0, outputs: bool = True) -> list[dict[str, Any]]:
+    from hal.linux.board import open_board
+
+    lb = open_board(board_file)
+    rows: list[dict[str, Any]] = []
+    try:
+        if outputs:
+            try:
+                lb.build_outputs(strict=False)
+                lb.safe_outputs()
+                for err in lb.output_errors:
+                    rows.append({"name": "output", "kind": "output", "chip": "-", "where": "-",
+                                 "answered": False, "identity": "-", "health": "FAILED",
+                                 "error": err})
+            except Exception as exc:  # noqa: BLE001 - a probe reports, it does not stop
+                rows.append({"name": "outputs", "kind": "outputs", "chip": "-", "where": "-",
+                             "answered": False, "identity": "-", "health": "FAILED",
+                             "error": str(exc)})
+        lb.build_sensors()
+        lb.bring_up(timeout_s)
+        for e in lb.devices:
+            health = e.health()
+            counters = e.counters()
+            answered = e.driver is not None and (
+                counters.get("transactions", 0) > 0 or e.kind in ("servos", "escs")
+            )
+            rows.append({
+                "name": e.name, "kind": e.kind, "chip": e.chip, "where": e.where,
+                "answered": bool(answered), "identity": e.identity(), "health": health.name,
+                "error": e.error or str(counters.get("last_error", "")),
+                "counters": counters,
+            })
+        lb.safe_outputs()
+    finally:
+        lb.close()
+    return rows
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("hal", help="board tools: probe devices, HAL-in-the-loop SIL")
+    hsub = p.add_subparsers(dest="hal_command", metavar="SUBCOMMAND")
+    pp = hsub.add_parser("probe", help="list each device of a board file and its health",
+                         description=__doc__)
+    pp.add_argument("--board", required=True, help="board file (TOML) or shipped board name")
+    pp.add_argument("--timeout", type=float, default=2.0, help="start-up time allowed, s")
+    pp.add_argument("--json", action="store_true", help="print JSON")
+    pp.add_argument("--no-outputs", action="store_true", help="do not open the outputs")
+    pp.set_defaults(func=run_probe)
+    ps = hsub.add_parser("sil", help="SIL flight through the real drivers on emulated chips")
+    ps.add_argument("--scenario", default="hover-recovery")
+    ps.add_argument("--duration", type=float, default=None, help="seconds after release")
+    ps.add_argument("--seed", type=int, default=0)
+    ps.add_argument("--board", default="overo-summit", help="board file the emulation follows")
+    ps.add_argument("--json", action="store_true", help="print the JSON summary")
+    ps.set_defaults(func=run_sil)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def run_probe(args: argparse.Namespace) -> int:
+    rows = probe(args.board, args.timeout, outputs=not args.no_outputs)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(f"{'device':14s} {'chip':8s} {'bus':34s} {'answered':8s} {'identity':26s} health")
+        for r in rows:
+            print(f"{r['name']:14s} {r['chip']:8s} {r['where']:34s} "
+                  f"{'yes' if r['answered'] else 'no':8s} {r['identity']:26s} {r['health']}"
+                  + (f"  ({r['error']})" if r["error"] and r["health"] != "OK" else ""))
+    sys.stdout.flush()
+    ok = all(r["answered"] and r["health"] == "OK" for r in rows)
+    return 0 if ok else 1
+
+
+def run_sil(args: argparse.Namespace) -> int:
+    from sil.emulated.backend import run_emulated_scenario
+
+    summary = run_emulated_scenario(args.scenario, args.duration, seed=args.seed,
+                                    board=args.board)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        try:
+            from firmware.cli.sil_cmd import print_result
+
+            print_result(summary)
+        except (ImportError, KeyError):
+            print(json.dumps(summary, indent=2))
+        hal = summary.get("hal", {})
+        for name, c in hal.items():
+            print(f"  {name}: {c}")
+    return 0 if summary.get("passed") else 1
