@@ -13,8 +13,11 @@ MAVSDK decode ``custom_mode`` as PX4's main/sub modes and offer PX4's flight mod
 parameter metadata, none of which this stack has; GENERIC is what a ground station accepts
 for a MAVLink-conformant autopilot it has no plugin for (QGC's generic firmware plugin,
 MAVProxy's generic mode handling): base_mode flags, arming, parameters and commands work.
-``custom_mode`` carries the loop's ``firmware.modes.Mode`` value, ``base_mode`` the
-CUSTOM_MODE_ENABLED, SAFETY_ARMED, STABILIZE and GUIDED flags.
+``base_mode`` carries the SAFETY_ARMED, STABILIZE and GUIDED flags, ``custom_mode`` the
+loop's ``firmware.modes.Mode`` value. CUSTOM_MODE_ENABLED is deliberately *not* set:
+pymavlink's ``mode_string_v10`` (hence MAVProxy) reads the custom mode of every non-PX4
+autopilot as ArduPilot's mode numbers and would call our ARMED "ACRO"; without the flag
+ground stations show the base-mode state, which is what is true.
 
 Parameter encoding: C_CAST (an integer parameter travels as a float32 holding the value, as
 ArduPilot does); every integer parameter of this stack fits a float32 exactly (checked at
@@ -141,7 +144,7 @@ class TelemetryBuilder:
     def heartbeat(self, now_ns: int) -> Msg:
         v = self.view
         mode = v.mode
-        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        base = 0
         if mode.armed:
             base |= M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
         if mode.guided:
