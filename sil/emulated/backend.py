@@ -1,0 +1,133 @@
+"""HAL-in-the-loop SIL: the SIL world, with its sensors read through the real drivers.
+
+:class:`EmulatedSilBackend` is a :class:`sil.backend.SilBackend` whose IMU, magnetometer
+and barometer roles are the board's real drivers (:mod:`hal.linux.board`, built from a
+board file) talking over the real bus layer to register-level emulated chips
+(:mod:`sil.emulated`). The chips take their physical values from the SIL sensor models
+(truth + noise from the vehicle state), encode them into registers (full-scale ranges,
+LSBs, FIFO, PROM, conversions) and the drivers decode them back, with their own sample
+timing, FIFO averaging, health checks and mounting rotation. Outputs stay the SIL actuator
+models.
+
+Start-up: the drivers' start-up state machines (MPU-9250 reset 100 ms, gyro start-up
+35 ms, AK8963 sequence, MS5611 reset + PROM) run before the flight, on the simulated
+clock with the physics frozen (the vehicle sits in its carrier while the board boots): the
+simulated time advances by the bring-up duration, rounded up to whole loop periods.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from firmware.airframe import Vehicle
+from hal.boards.loader import BoardFile, load_board
+from hal.linux.board import LinuxBoard, open_board
+from sil.backend import SilBackend, SilOptions
+from sil.emulated.board import EmulatedOpener, Sources
+from sil.sensors import ImuModel
+
+
+class EmulatedSilBackend(SilBackend):
+    """SIL world + emulated chips + real drivers (``hal.imu/mag/baro`` replaced)."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        options: SilOptions | None = None,
+        board: str | Path | BoardFile = "overo-summit",
+    ) -> None:
+        super().__init__(vehicle, options)
+        bf = board if isinstance(board, BoardFile) else load_board(board)
+        imu_spec = bf.imus[0]
+        # the emulated MPU-9250 samples its model at its own output data rate
+        self.imu_model = ImuModel(
+            dataclasses.replace(self.options.imu, rate_hz=float(imu_spec["sample_rate_hz"])),
+            self.model, self.options.seed,
+        )
+        sources = Sources(
+            imu=self.imu_model.sample, mag=self.mag_model.sample, baro=self.baro_model.sample
+        )
+        clock = self.hal.clock
+        self.opener = EmulatedOpener(bf, clock.monotonic_ns, sources)
+        self.board: LinuxBoard = open_board(bf, clock, self.opener)
+        self.board.build_sensors()
+        t0 = self.t_ns
+        self.board.bring_up(timeout_s=3.0, wait=self._boot_wait)
+        self.board.require_imu()
+        p = self.period_ns
+        self.t_ns = -(-self.t_ns // p) * p  # whole loop periods
+        self.bring_up_ns = self.t_ns - t0
+        self.hal.imu = self.board.imu
+        self.hal.mag = self.board.mag
+        self.hal.baro = self.board.baro
+        self.hal.name = f"sil+emulated:{bf.name}"
+        self.hal.extra["board"] = self.board
+
+    def _boot_wait(self, dt_s: float) -> None:
+        self.t_ns += int(round(dt_s * 1e9))  # physics frozen while the board boots
+
+    def _sample(self) -> None:
+        # IMU, magnetometer and barometer are sampled by the emulated chips on demand;
+        # only the position fix still comes from the SIL device
+        t = self.t_ns
+        pm = self.pos_model
+        if pm is not None:
+            nxt, per = self._next, self._period
+            if t >= nxt[3]:
+                pm.measure(t)
+                nxt[3] += per[3]
+            fix = pm.deliver(t)
+            if fix is not None:
+                self.position.fresh = fix
+
+    def device_report(self) -> dict[str, Any]:
+        """Health and counters of every emulated-bus device (for the flight summary)."""
+        out: dict[str, Any] = {}
+        for e in self.board.devices:
+            c = e.counters()
+            out[e.name] = {
+                "health": e.health().name,
+                "samples": c.get("samples", 0),
+                "bus_errors": c.get("bus_errors", 0),
+                "fifo_overflows": c.get("fifo_overflows", 0),
+                "config_fixes": c.get("config_fixes", 0),
+                "flags": c.get("flags", ""),
+            }
+        return out
+
+
+def create_emulated_backend(
+    vehicle: Vehicle, options: SilOptions | None = None, board: str | Path = "overo-summit"
+) -> EmulatedSilBackend:
+    """Factory with :class:`SilBackend`'s signature (the hook for ``mcr sil --hal emulated``)."""
+    return EmulatedSilBackend(vehicle, options, board)
+
+
+def run_emulated_scenario(
+    name: str, duration_s: float | None = None, seed: int = 0, board: str | Path = "overo-summit"
+) -> dict[str, Any]:
+    """A lockstep SIL flight of scenario ``name`` through the emulated board's drivers.
+
+    Until ``sil.runner.Flight`` takes a backend factory, the runner's ``SilBackend`` name is
+    swapped for the duration of the construction (single-threaded, restored in ``finally``).
+    """
+    import sil.runner as runner
+
+    original = runner.SilBackend
+
+    def factory(vehicle: Vehicle, opts: SilOptions) -> EmulatedSilBackend:
+        return EmulatedSilBackend(vehicle, opts, board)
+
+    runner.SilBackend = factory  # type: ignore[misc, assignment]
+    try:
+        summary, flight = runner.run_scenario(name, duration_s, seed=seed)
+    finally:
+        runner.SilBackend = original  # type: ignore[misc]
+    be = flight.backend
+    assert isinstance(be, EmulatedSilBackend)
+    summary["hal_backend"] = "emulated"
+    summary["bring_up_s"] = round(be.bring_up_ns * 1e-9, 4)
+    summary["hal"] = be.device_report()
+    return summary
