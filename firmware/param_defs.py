@@ -37,7 +37,7 @@ CORE_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("BS_MAX_TILT", float, 0.6, 0.05, 1.2, "rad", "Tilt limit of the MCR controller", P),
     # first estimator (estimators/complementary.py)
     ParamDef("EST_KP_ACC", float, 0.3, 0.0, 10.0, "rad/s", "Attitude accel correction gain", P),
-    ParamDef("EST_KP_ACC_FLY", float, 0.02, 0.0, 10.0, "rad/s",
+    ParamDef("EST_KP_ACC_FLY", float, 0.05, 0.0, 10.0, "rad/s",
              "Attitude accel correction gain in flight (specific force is not gravity)", P),
     ParamDef("EST_KI_ACC", float, 0.02, 0.0, 1.0, "rad/s^2", "Gyro bias integral gain", P),
     ParamDef("EST_KP_MAG", float, 0.5, 0.0, 10.0, "rad/s", "Heading correction gain", P),
@@ -45,7 +45,7 @@ CORE_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("EST_BARO_WC", float, 0.8, 0.05, 10.0, "rad/s", "Baro altitude filter bandwidth", P),
     ParamDef("EST_MAG_DECL", float, 0.8 * DEG, -math.pi, math.pi, "rad",
              "Magnetic declination (Compiegne, WMM2010: +0.8 deg)", P),
-    ParamDef("EST_INIT_N", int, 100, 10, 5000, "samples", "IMU samples averaged at start", P),
+    ParamDef("EST_INIT_N", int, 500, 10, 5000, "samples", "IMU samples averaged at start", P),
     # modes
     ParamDef("MOT_IDLE_FRAC", float, 0.15, 0.0, 0.5, "", "Rotor idle speed / max when armed", P),
 )

@@ -237,7 +237,6 @@ class Flight:
             "loop_hz": int(self.params["LOOP_RATE_HZ"]),
             "physics_hz": self.backend.options.physics_hz,
             "real_time_factor": round((duration_s + sc.hold_s) / wall_s, 2) if wall_s > 0 else None,
-            "ring_dropped": 0,
         }
 
 

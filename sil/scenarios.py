@@ -30,7 +30,7 @@ class Scenario:
     yaw_rad: float = 0.0
     down_m: float = -10.0
     yaw_setpoint_rad: float = 0.0
-    hold_s: float = 2.0  # held still by the carrier before release
+    hold_s: float = 3.0  # held still by the carrier before release
     noise: bool = True
     ground: bool = False
     settle_by_s: float = 5.0

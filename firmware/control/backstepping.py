@@ -185,14 +185,15 @@ class McrBacksteppingController:
         x2 = cpsi * vx_n + spsi * vy_w
         y2 = -spsi * vx_n + cpsi * vy_w
 
-        def rot(a_n: float, a_e: float) -> tuple[float, float]:
-            a_w = -a_e
-            return cpsi * a_n + spsi * a_w, -spsi * a_n + cpsi * a_w
-
-        rx1, ry1 = rot(sp.vel_n_m_s, sp.vel_e_m_s)
-        rx2, ry2 = rot(sp.acc_n_m_s2, sp.acc_e_m_s2)
-        rx3, ry3 = rot(sp.jerk_n, sp.jerk_e)
-        rx4, ry4 = rot(sp.snap_n, sp.snap_e)
+        # reference derivatives in the heading frame (paper y = -east)
+        rx1 = cpsi * sp.vel_n_m_s - spsi * sp.vel_e_m_s
+        ry1 = -spsi * sp.vel_n_m_s - cpsi * sp.vel_e_m_s
+        rx2 = cpsi * sp.acc_n_m_s2 - spsi * sp.acc_e_m_s2
+        ry2 = -spsi * sp.acc_n_m_s2 - cpsi * sp.acc_e_m_s2
+        rx3 = cpsi * sp.jerk_n - spsi * sp.jerk_e
+        ry3 = -spsi * sp.jerk_n - cpsi * sp.jerk_e
+        rx4 = cpsi * sp.snap_n - spsi * sp.snap_e
+        ry4 = -spsi * sp.snap_n - cpsi * sp.snap_e
         # altitude, eq. 14 (z up): z - z_d = -(down - down_d)
         ez = -(est.pos_d_m - sp.pos_d_m)
         ezd = -(est.vel_d_m_s - sp.vel_d_m_s)
