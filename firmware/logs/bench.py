@@ -11,11 +11,18 @@ the companion can be busy in one go.
 
 The RT loop does not share any of this work: it only writes ring slots, which it does with
 or without a logger; a slow companion loses records (counted), it never delays the loop.
+``--rt-seconds N`` checks that on the real thing: the RT process (``mcr rt --backend sil``,
+SCHED_FIFO when permitted) and the companion run as a pair in real time
+(:func:`firmware.rt.launcher.run_pair`), alternately without and with the logger in blocks
+of ``--rt-block`` seconds, and the loop's wake-up latency and execution-time histograms
+(the RT process's ``--stats-json``) of the two conditions are compared, together with the
+companion's CPU share in each.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import tempfile
@@ -30,6 +37,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--flush-s", type=float, default=1.0, help="logger flush interval (s)")
     p.add_argument("--dir", default=None, help="log directory (default: a temporary one)")
     p.add_argument("--keep", action="store_true", help="keep the log file")
+    p.add_argument("--rt-seconds", type=float, default=0.0,
+                   help="also run the real-time RT+companion pair this long per condition "
+                        "(0: skip)")
+    p.add_argument("--rt-block", type=float, default=5.0, help="block length of --rt-seconds")
 
 
 class _TimedLogger(McapLogger):
@@ -52,6 +63,83 @@ def _run(services: list, seconds: float) -> tuple[float, float, int]:
     fl.run(seconds)
     fl.close()
     return time.process_time() - c0, time.perf_counter() - w0, fl.records
+
+
+def _percentiles(hist: list[int]) -> dict[str, float]:
+    n = sum(hist)
+    out: dict[str, float] = {}
+    for name, q in (("p50", 0.5), ("p99", 0.99), ("p999", 0.999)):
+        target = q * n
+        acc = 0
+        for i, c in enumerate(hist):
+            acc += c
+            if acc >= target:
+                out[name] = float(i + 1)
+                break
+    return out
+
+
+def _rt_block(seconds: float, with_logger: bool, tmp: str, k: int) -> tuple[dict, float]:
+    from firmware.bridge import shm
+    from firmware.rt.launcher import run_pair, unique_shm_name
+
+    name = f"{unique_shm_name('mcr-logbench')}-{k}"
+    stats = os.path.join(tmp, f"stats{k}.json")
+    services = [McapLogger(os.path.join(tmp, "logs"))] if with_logger else []
+    rt = ["--backend", "sil", "--shm-name", name, "--shm-dir", shm.DEFAULT_DIR,
+          "--rate", str(RATE_HZ), "--duration", str(seconds), "--stats-json", stats,
+          "--quiet"]
+    c0 = time.process_time()
+    try:
+        rc = run_pair(rt, name, shm.DEFAULT_DIR, services=services, duration_s=seconds)
+    finally:
+        for p in shm.shm_paths(name, shm.DEFAULT_DIR).values():
+            p.unlink(missing_ok=True)
+    cpu = time.process_time() - c0
+    if rc != 0:
+        raise RuntimeError(f"real-time pair exited with status {rc}")
+    with open(stats) as f:
+        return json.load(f), cpu
+
+
+def _rt_check(total: float, block: float, tmp: str) -> dict[str, object]:
+    res: dict[str, dict] = {}
+    n_blocks = max(1, round(total / block))
+    acc = {False: {"lat": [], "exec": [], "max": 0.0, "missed": 0, "overruns": 0,
+                   "ticks": 0, "cpu": 0.0},
+           True: {"lat": [], "exec": [], "max": 0.0, "missed": 0, "overruns": 0,
+                  "ticks": 0, "cpu": 0.0}}
+    k = 0
+    for _ in range(n_blocks):
+        for with_logger in (False, True):
+            a = acc[with_logger]
+            k += 1
+            try:
+                st, cpu = _rt_block(block, with_logger, tmp, k)
+            except Exception as exc:  # noqa: BLE001 - a failed block is reported, not fatal
+                a.setdefault("errors", []).append(f"{type(exc).__name__}: {exc}")
+                continue
+            for key, src in (("lat", "latency_hist_1us"), ("exec", "exec_hist_1us")):
+                h = st.get(src) or []
+                if len(a[key]) < len(h):
+                    a[key].extend([0] * (len(h) - len(a[key])))
+                for i, c in enumerate(h):
+                    a[key][i] += c
+            a["max"] = max(a["max"], float(st["latency_us"]["max"]))
+            a["missed"] += int(st.get("missed", 0))
+            a["overruns"] += int(st.get("overruns", 0))
+            a["ticks"] += int(st.get("ticks", 0))
+            a["cpu"] += cpu
+    for with_logger, a in acc.items():
+        res["with_logger" if with_logger else "without_logger"] = {
+            "ticks": a["ticks"],
+            "latency_us": {**_percentiles(a["lat"]), "max": round(a["max"], 1)},
+            "exec_us": _percentiles(a["exec"]) if a["exec"] else None,
+            "missed": a["missed"], "overruns": a["overruns"],
+            "companion_cpu_share": round(a["cpu"] / max(1e-9, a["ticks"] / RATE_HZ), 4),
+            "failed_blocks": a.get("errors", []),
+        }
+    return {"seconds_per_condition": block * n_blocks, "block_s": block, **res}
 
 
 def run(args: argparse.Namespace) -> dict[str, object]:
@@ -85,4 +173,13 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         "flush_interval_s": args.flush_s,
         "wall_s": round(log_wall + base_wall, 3),
         "log_file": path if args.keep or args.dir else None,
+        "realtime_pair": _rt_check_tmp(args) if args.rt_seconds > 0 else None,
     }
+
+
+def _rt_check_tmp(args: argparse.Namespace) -> dict[str, object]:
+    tmp = tempfile.mkdtemp(prefix="mcr-bench-rt-")
+    try:
+        return _rt_check(args.rt_seconds, args.rt_block, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
