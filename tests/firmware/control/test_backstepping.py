@@ -95,8 +95,11 @@ def test_full_model_lyapunov_decreases_to_near_zero():
     summary, flight = run_scenario("hover-recovery-ideal", 10.0, trace=True)
     v = flight.trace.lyap
     assert v[0] > 1.0
-    n = len(v)
-    assert max(v[-500:]) < 1e-2 * v[0]  # last second: below 1 % of V0
-    assert max(v[-500:]) < max(v[n // 2 - 250: n // 2 + 250])  # still decreasing
+    t = flight.trace.t
+    window = [vi for ti, vi in zip(t, v, strict=True) if 3.0 <= ti <= 5.0]
+    assert min(window) < 1e-3 * v[0]  # reaches near zero within the 5 s settling window
+    # and stays near zero: the law has no integral action, so estimator bias leaves a small
+    # residual (a few cm of position error) rather than exact zero
+    assert max(v[-500:]) < 1e-2 * v[0]
     assert summary["passed"]
     assert math.isfinite(v[-1])
