@@ -243,6 +243,41 @@ class McapLogger:
         self.status.bytes_written = w.stats.bytes_written
         self.status.state = LogState.CLOSED
 
+    # --- extension: topics of other subsystems (grasp coordinator, failsafes ...) ---------
+
+    def add_topic(self, topic: str, file: S.FileDef, message: str | None = None
+                  ) -> Callable[[int, object], None]:
+        """Register a protobuf topic; returns ``write(timestamp_ns, values)``.
+
+        ``file`` declares the message (``message`` names it, default the file's first);
+        ``values`` is a tuple in field order for a flat message (all fixed-width scalars,
+        one ``struct.pack``) or a mapping for any message. Call after :meth:`start`.
+        """
+        w = self._writer
+        if w is None:
+            raise RuntimeError("add_topic before start()")
+        m = next((x for x in file.messages if x.full_name == message), file.messages[0]) \
+            if message else file.messages[0]
+        cid = w.add_channel(topic, "protobuf", w.add_schema(m.full_name, "protobuf",
+                                                            S.schema_bytes(file)))
+        self._seq[cid] = 0
+        reg = S.Registry([x for f in _closure(file) for x in f.messages])
+        try:
+            flat: FlatCodec | None = FlatCodec(m)
+        except ValueError:
+            flat = None
+
+        def write(t: int, values: object) -> None:
+            if self.status.state == LogState.CLOSED:
+                return
+            if flat is not None and not isinstance(values, dict):
+                data = flat.encode(values)  # type: ignore[arg-type]
+            else:
+                data = encode(reg, m, values)  # type: ignore[arg-type]
+            w.add_message(cid, t, data, t, self._next_seq(cid))
+
+        return write
+
     # --- setup ----------------------------------------------------------------------------
 
     def _register(self, w: McapWriter) -> None:
@@ -454,6 +489,13 @@ class McapLogger:
                 self.statustext(severity, text[:50])  # STATUSTEXT carries 50 characters
             except Exception:  # noqa: BLE001 - a broken link must not stop logging
                 pass
+
+
+def _closure(f: S.FileDef) -> list[S.FileDef]:
+    out = [f]
+    for d in f.dependencies:
+        out.extend(_closure(d))
+    return out
 
 
 def _why(exc: OSError) -> str:

@@ -97,3 +97,21 @@ def test_unloggable_record_is_counted_not_raised(tmp_path):
     assert lg.status.bad_records == 1
     fl.close()
     assert lg.status.state == LogState.CLOSED
+
+
+def test_add_topic_for_other_subsystems(tmp_path):
+    from firmware.logs.protobuf import Field, FileDef, MessageDef
+    from firmware.logs.schemas import POSE_FILE
+
+    rank = MessageDef("mcr.GraspRank", (Field("rank_g", 1, "fixed32"),
+                                        Field("sigma_min", 2, "double")))
+    lg, fl = _flight(tmp_path, 0.1)
+    write_rank = lg.add_topic("/grasp/rank", FileDef("mcr/GraspRank.proto", "mcr", (rank,)))
+    write_plate = lg.add_topic("/grasp/plate_pose", POSE_FILE)
+    write_rank(fl.now_ns(), (6, 0.25))
+    write_plate(fl.now_ns(), {"frame_id": "ned", "pose": {"position": {"x": 1.0}}})
+    fl.close()
+    log = read_log(lg.status.path, ["/grasp/rank", "/grasp/plate_pose"])
+    assert log.topic("/grasp/rank").column("rank_g") == [6]
+    assert log.topic("/grasp/rank").column("sigma_min") == [0.25]
+    assert log.topic("/grasp/plate_pose").column("pose.position.x") == [1.0]
