@@ -13,20 +13,31 @@ the payload, then ``seq = 2n+2``. A reader copies the payload between two reads 
 keeps it only if both equal ``2n+2`` for the ``n`` it wanted, so it never returns a torn
 record. When the reader falls a whole lap behind, the oldest records are overwritten: the
 reader skips to the oldest still present and counts the skipped ones in ``dropped``.
+
+The sequence words and the count are stored and loaded through a ``memoryview`` cast to
+native ``uint32`` (one aligned 4-byte ``memcpy``: a single instruction), never through
+``struct.pack_into``: CPython's ``pack_into`` zero-fills its target before writing the
+fields, so another process could read a transient 0 (a count of 0 made a reader jump a
+whole 2^32 lap; found by tests/firmware/bridge/test_shm_rings.py). Payloads may use
+``pack_into``: the sequence lock covers them.
 """
 
 from __future__ import annotations
 
 import struct
+import sys
 
 from firmware.bridge.records import RECORD_SIZE
+
+if sys.byteorder != "little":  # the words are native uint32; the layout is little-endian
+    raise ImportError("firmware.bridge.ring supports little-endian hosts only")
 
 _MAGIC = 0x4D435252  # "MCRR"
 _HDR = struct.Struct("<IIII")
 _U32 = struct.Struct("<I")
-_pack_u32 = _U32.pack_into
 HEADER_SIZE = 64
 MASK = 0xFFFFFFFF
+_COUNT = 3  # word index of write_count
 
 
 def _no_fence() -> None:
@@ -37,6 +48,13 @@ fence = _no_fence
 """Memory barrier between a slot's sequence word and its payload. A no-op on x86 (TSO) and on
 uniprocessors; :func:`firmware.bridge.shm.install_fences` replaces it on SMP ARM, where stores
 and loads to shared memory may otherwise become visible out of program order."""
+fenced = False
+"""True once a real barrier is installed (the writer's fast path calls it only then)."""
+
+
+def _words(buf: memoryview, nbytes: int) -> memoryview:
+    """The first ``nbytes`` of ``buf`` as native uint32 words (atomic aligned stores/loads)."""
+    return buf[:nbytes].cast("I")
 
 
 def ring_bytes(capacity: int, slot_size: int = RECORD_SIZE + 8) -> int:
@@ -47,13 +65,16 @@ def ring_bytes(capacity: int, slot_size: int = RECORD_SIZE + 8) -> int:
 class RingWriter:
     """The producing side. ``write`` never blocks and never fails for a full ring."""
 
-    __slots__ = ("_buf", "_cap", "_slot", "_n")
+    __slots__ = ("_buf", "_w", "_cap", "_slot", "_n")
 
     def __init__(self, buf: bytearray | memoryview, capacity: int,
                  slot_size: int = RECORD_SIZE + 8) -> None:
         if len(buf) < ring_bytes(capacity, slot_size):
             raise ValueError("ring buffer too small")
+        if slot_size % 4:
+            raise ValueError("ring slot size must be a multiple of 4")
         self._buf = memoryview(buf)
+        self._w = _words(self._buf, ring_bytes(capacity, slot_size))
         self._cap = capacity
         self._slot = slot_size
         self._n = 0
@@ -70,6 +91,7 @@ class RingWriter:
             raise ValueError("not an MCR ring (bad magic)")
         self = cls.__new__(cls)
         self._buf = view
+        self._w = _words(view, ring_bytes(cap, slot))
         self._cap = cap
         self._slot = slot
         self._n = count
@@ -78,7 +100,7 @@ class RingWriter:
     def slot_view(self) -> tuple[memoryview, int]:
         """Begin record ``n``: marks its slot as being written; returns (buffer, payload offset)."""
         off = HEADER_SIZE + (self._n % self._cap) * self._slot
-        _U32.pack_into(self._buf, off, (2 * self._n + 1) & MASK)
+        self._w[off >> 2] = (2 * self._n + 1) & MASK
         fence()  # odd seq visible before any payload byte
         return self._buf, off + 4
 
@@ -86,22 +108,29 @@ class RingWriter:
         """Publish the record begun with :meth:`slot_view`."""
         off = HEADER_SIZE + (self._n % self._cap) * self._slot
         fence()  # payload visible before the even seq
-        _U32.pack_into(self._buf, off, (2 * self._n + 2) & MASK)
+        self._w[off >> 2] = (2 * self._n + 2) & MASK
         self._n += 1
         fence()  # even seq visible before the count that announces it
-        _U32.pack_into(self._buf, 12, self._n & MASK)
+        self._w[_COUNT] = self._n & MASK
 
     def write(self, packer: struct.Struct, *values: object) -> None:
         """Pack ``values`` with ``packer`` into the next slot and publish it."""
         n = self._n
-        buf = self._buf
+        w = self._w
         off = HEADER_SIZE + (n % self._cap) * self._slot
-        _pack_u32(buf, off, (2 * n + 1) & MASK)
-        packer.pack_into(buf, off + 4, *values)
-        _pack_u32(buf, off, (2 * n + 2) & MASK)
+        i = off >> 2
+        w[i] = (2 * n + 1) & MASK
+        if fenced:
+            fence()
+        packer.pack_into(self._buf, off + 4, *values)
+        if fenced:
+            fence()
+        w[i] = (2 * n + 2) & MASK
         n += 1
         self._n = n
-        _pack_u32(buf, 12, n & MASK)
+        if fenced:
+            fence()
+        w[_COUNT] = n & MASK
 
     @property
     def written(self) -> int:
@@ -111,13 +140,14 @@ class RingWriter:
 class RingReader:
     """The consuming side. ``read_into`` copies the next complete record or returns False."""
 
-    __slots__ = ("_buf", "_cap", "_slot", "_n", "dropped", "torn")
+    __slots__ = ("_buf", "_w", "_cap", "_slot", "_n", "dropped", "torn")
 
     def __init__(self, buf: bytearray | memoryview) -> None:
         self._buf = memoryview(buf)
         magic, cap, slot, _ = _HDR.unpack_from(self._buf, 0)
         if magic != _MAGIC:
             raise ValueError("not an MCR ring (bad magic)")
+        self._w = _words(self._buf, ring_bytes(cap, slot))
         self._cap = cap
         self._slot = slot
         self._n = 0
@@ -127,17 +157,17 @@ class RingReader:
     def start_at_oldest(self) -> None:
         """Begin with the oldest record still in the ring, without counting the ones the
         writer overwrote before this reader existed as dropped (a companion attaching late)."""
-        w = _U32.unpack_from(self._buf, 12)[0]
+        w = self._w[_COUNT]
         self._n = (w - min(w, self._cap)) & MASK
 
     def pending(self) -> int:
-        w = _U32.unpack_from(self._buf, 12)[0]
+        w = self._w[_COUNT]
         return (w - self._n) & MASK
 
     def read(self) -> bytes | None:
         """The next record's payload (slot_size - 4 bytes), or None if there is none yet."""
         while True:
-            w = _U32.unpack_from(self._buf, 12)[0]
+            w = self._w[_COUNT]
             behind = (w - self._n) & MASK
             if behind == 0:
                 return None
@@ -148,12 +178,12 @@ class RingReader:
                 self._n = (self._n + skip) & MASK
             off = HEADER_SIZE + (self._n % self._cap) * self._slot
             want = (2 * self._n + 2) & MASK
-            s1 = _U32.unpack_from(self._buf, off)[0]
+            s1 = self._w[off >> 2]
             if s1 == want:
                 fence()  # seq read before the payload
                 data = bytes(self._buf[off + 4: off + self._slot])
                 fence()  # payload read before the second seq read
-                s2 = _U32.unpack_from(self._buf, off)[0]
+                s2 = self._w[off >> 2]
                 if s2 == want:
                     self._n = (self._n + 1) & MASK
                     return data

@@ -22,8 +22,10 @@ How torn reads are avoided
 Every ring slot and the status block carry a sequence word (seqlock). The writer stores an
 odd value, then the payload, then the next even value; the reader copies the payload between
 two reads of the word and keeps the copy only if both reads show the same even value it
-expected. Records are fixed-size and every counter is an aligned 32-bit (ring) or 32-bit
-sequence word (status), so each sequence store is a single instruction.
+expected. Records are fixed-size and every sequence word and count is an aligned 32-bit word
+stored and loaded through a ``memoryview`` cast to ``uint32`` - one 4-byte access, never a
+``struct.pack_into``, which zero-fills its target before writing it and so would let the
+other process see a transient 0 (see :mod:`firmware.bridge.ring`).
 
 Memory ordering: the protocol needs the writer's three stores, and the reader's three
 loads, to be observed in program order by the other CPU. On x86/x86-64 (TSO) stores are not
@@ -84,6 +86,7 @@ def install_fences() -> str:
     elif _kuser_helpers_mapped():
         barrier = ctypes.CFUNCTYPE(None)(_KUSER_MEMORY_BARRIER)
         ring.fence = barrier  # type: ignore[assignment]
+        ring.fenced = True
         _fence_mode = "kuser-dmb"
     else:
         _fence_mode = "none-smp-arm"
@@ -161,9 +164,8 @@ N_OUT = 8  # motor and servo slots in the output mirror
 _STATUS_HDR = struct.Struct("<III")
 _STATUS_BODY = struct.Struct("<iIIIqqqqqdII" + "d" * (2 * N_OUT))
 STATUS_SIZE = 16 + _STATUS_BODY.size
-_SEQ_OFF = 8
+_SEQ_WORD = 2  # word index of the sequence word
 _BODY_OFF = 16
-_U32 = struct.Struct("<I")
 
 
 class LoopState:
@@ -203,12 +205,13 @@ class StatusBlock:
     """Seqlocked status block. One writer at a time: the RT process while it lives, the
     companion (or ``mcr outputs-safe``) once it is dead."""
 
-    __slots__ = ("_m", "_view", "_seq", "pid", "state", "rt_flags", "safed_by", "proc_start",
-                 "safed_ns", "rate_hz", "n_motors", "motors", "servos", "overruns")
+    __slots__ = ("_m", "_view", "_words", "_seq", "pid", "state", "rt_flags", "safed_by",
+                 "proc_start", "safed_ns", "rate_hz", "n_motors", "motors", "servos", "overruns")
 
     def __init__(self, m: mmap.mmap | bytearray) -> None:
         self._m = m
         self._view = memoryview(m)
+        self._words = self._view[:_BODY_OFF].cast("I")
         magic, _version, seq = _STATUS_HDR.unpack_from(self._view, 0)
         if magic != STATUS_MAGIC:
             raise ShmError("not an MCR status block (bad magic)")
@@ -227,8 +230,9 @@ class StatusBlock:
     def publish(self, tick: int, last_tick_ns: int, armed: bool) -> None:
         """Write the whole block (seqlocked). Called once per tick by the RT process."""
         v = self._view
+        w = self._words
         seq = (self._seq + 1) & 0xFFFFFFFF  # odd
-        _U32.pack_into(v, _SEQ_OFF, seq)
+        w[_SEQ_WORD] = seq
         ring.fence()
         m, s = self.motors, self.servos
         _STATUS_BODY.pack_into(
@@ -238,20 +242,20 @@ class StatusBlock:
             s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7])
         ring.fence()
         seq = (seq + 1) & 0xFFFFFFFF  # even
-        _U32.pack_into(v, _SEQ_OFF, seq)
+        w[_SEQ_WORD] = seq
         self._seq = seq
 
     def read(self, retries: int = 1000) -> Status:
         """A consistent snapshot; raises :class:`ShmError` if every try raced a writer."""
-        v = self._view
+        v, w = self._view, self._words
         for _ in range(retries):
-            s1 = _U32.unpack_from(v, _SEQ_OFF)[0]
+            s1 = w[_SEQ_WORD]
             if s1 & 1:
                 continue
             ring.fence()
             f = _STATUS_BODY.unpack_from(v, _BODY_OFF)
             ring.fence()
-            if _U32.unpack_from(v, _SEQ_OFF)[0] == s1:
+            if w[_SEQ_WORD] == s1:
                 return Status(pid=f[0], state=f[1], rt_flags=f[2], safed_by=f[3],
                               proc_start=f[4], tick=f[5], last_tick_ns=f[6], overruns=f[7],
                               safed_ns=f[8], rate_hz=f[9], armed=f[10], n_motors=f[11],
@@ -259,6 +263,7 @@ class StatusBlock:
         raise ShmError("status block: writer kept racing the reader")
 
     def close(self) -> None:
+        self._words.release()
         self._view.release()
         if isinstance(self._m, mmap.mmap):
             self._m.close()
@@ -338,6 +343,7 @@ def attach_companion_end(name: str,
     in_m, _ = _map_existing(paths["in"])
     try:
         reader = RingReader(out_m)
+        reader.start_at_oldest()
         writer = RingWriter.resume(in_m)
     except ValueError as exc:
         raise ShmError(f"{paths['out'].parent}/{name}.*: {exc}") from None

@@ -183,7 +183,8 @@ class Companion:
     def __init__(self, name: str, directory: str = shm.DEFAULT_DIR,
                  services: Sequence[Service] = (), safe_action: SafeAction | None = None,
                  stall_ms: float = 200.0, poll_hz: float = 100.0,
-                 exit_when_loop_ends: bool = False, attach_timeout_s: float = 30.0) -> None:
+                 exit_when_loop_ends: bool = False, attach_timeout_s: float = 30.0,
+                 verbose: bool = True) -> None:
         if not 1.0 <= poll_hz <= 1000.0:
             raise ConfigError(f"companion poll rate {poll_hz} Hz out of range 1..1000")
         self.name = name
@@ -194,6 +195,7 @@ class Companion:
         self.poll_s = 1.0 / poll_hz
         self.exit_when_loop_ends = exit_when_loop_ends
         self.attach_timeout_s = attach_timeout_s
+        self.verbose = verbose
         self.notifier = SdNotifier()
         self.losses: list[LossReport] = []
         self.end: shm.CompanionEnd | None = None
@@ -266,6 +268,10 @@ class Companion:
             pw.close()
             self.pump.close()
             self.notifier.notify("STOPPING=1")
+            if self.verbose:
+                print(f"mcr companion: {self.pump.records} records, {self.pump.dropped} dropped,"
+                      f" {self.pump.rejected} rejected, {len(self.losses)} loop losses",
+                      file=sys.stderr)
         return rc if self.exit_when_loop_ends else 0
 
     def _lost(self, verdict: Verdict, st: shm.Status, now: int) -> None:
