@@ -17,9 +17,13 @@ scenarios = pytest.importorskip("sil.scenarios")
 
 @pytest.fixture(scope="module")
 def sil_log(tmp_path_factory):
+    from firmware.param_defs import default_table
+
     d = tmp_path_factory.mktemp("sil")
-    fl = runner.Flight(scenarios.get_scenario("hover-recovery"), seed=11)
-    lg = McapLogger(d, boot_ns=0, metadata={"airframe": "mcr"})
+    params = default_table()
+    params.set("BS_LON_K1", 12.0)  # not the default: replay must take the logged snapshot
+    fl = runner.Flight(scenarios.get_scenario("hover-recovery"), seed=11, params=params)
+    lg = McapLogger(d, boot_ns=0, params=params, metadata={"airframe": "mcr"})
     pump = RecordPump([RingReader(fl.out_buf)], [lg], None)
     pump.start()
     end = fl.release_ns + 1_500_000_000
@@ -31,38 +35,53 @@ def sil_log(tmp_path_factory):
     pump.pump()
     pump.close()
     assert pump.dropped == 0
-    return lg.status.path
+    return lg.status.path, fl.loop.tick_count
 
 
 def test_replay_is_bit_exact(sil_log):
-    r = replay(sil_log)
-    assert r.ticks == 1750 and r.commands_replayed >= 3
+    path, n_ticks = sil_log
+    r = replay(path)
+    assert r.ticks == n_ticks and r.commands_replayed >= 3
     assert r.bit_exact, (r.first_mismatch_tick, r.first_mismatch_fields)
     assert r.actuator_mismatch_ticks == 0
 
 
+def test_replay_needs_the_logged_parameters(sil_log, monkeypatch):
+    real = replay_mod.read_ticks
+
+    def no_snapshot(path):
+        ticks, snapshot, *rest = real(path)
+        assert snapshot["BS_LON_K1"] == 12.0
+        return (ticks, {}, *rest)
+
+    monkeypatch.setattr(replay_mod, "read_ticks", no_snapshot)
+    r = replay(sil_log[0])
+    assert not r.bit_exact and r.first_mismatch_tick is not None
+
+
 def test_replay_detects_a_changed_sample(sil_log, monkeypatch):
     real = replay_mod.read_ticks
+    k = sil_log[1] - 300  # in flight, after release
 
     def tampered(path):
         ticks, *rest = real(path)
-        k = 1200  # in flight, after release
         imu = ticks[k].imu
         ticks[k].imu = dataclasses.replace(imu, gyro_x_rad_s=imu.gyro_x_rad_s + 1e-9)
         return (ticks, *rest)
 
     monkeypatch.setattr(replay_mod, "read_ticks", tampered)
-    r = replay(sil_log)
+    r = replay(sil_log[0])
     assert not r.bit_exact
-    assert r.first_mismatch_tick == 1200 and "rate_x_rad_s" in r.first_mismatch_fields
+    assert r.first_mismatch_tick == k and "rate_x_rad_s" in r.first_mismatch_fields
     assert r.actuator_mismatch_ticks > 0
 
 
 def test_replay_of_recovered_prefix(sil_log, tmp_path):
-    data = open(sil_log, "rb").read()
+    path, n_ticks = sil_log
+    data = open(path, "rb").read()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[:len(data) * 2 // 3])
     out = tmp_path / "rec.mcap"
     recover(str(cut), str(out))
     r = replay(str(out))
-    assert 0 < r.ticks < 1750 and r.bit_exact
+    assert 0 < r.ticks < n_ticks and r.bit_exact
