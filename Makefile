@@ -25,3 +25,9 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) out
+
+# Emulated-board check (docs/deploy.md): Debian bookworm armhf under qemu-user-static, as root.
+# About 5 min for the first root, then 15-25 min a run; not part of .ci/run (see docs/deploy.md).
+.PHONY: check-armhf
+check-armhf:
+	bash deploy/check-armhf.sh

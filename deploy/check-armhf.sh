@@ -1,31 +1,36 @@
 #!/usr/bin/env bash
 # Emulated-board check: install the project on Debian bookworm armhf (the board's OS) the way
-# docs/deploy.md tells a user to, and run the unit tests and a 10 s lockstep SIL hover-recovery
-# flight inside it, under qemu-user-static.
+# docs/deploy.md tells a user to, then inside it run the unit tests, a staged `mcr install`,
+# and a 10 s lockstep SIL hover-recovery flight whose summary is printed; all under
+# qemu-user-static.
 #
 #   deploy/check-armhf.sh [--rebuild] [--tests 'PYTEST ARGS'] [--no-tests] [--no-flight]
 #
-# The armhf root (debootstrap --foreign + second stage under qemu, ~3-6 min) is cached in
-# $MCR_ARMHF_CACHE (default /var/cache/mcr-armhf) and rebuilt when absent, when its package
-# list changes, or with --rebuild. Each run installs the project afresh into a new venv.
+# Needs root and, from Debian's packages, debootstrap, qemu-user-static and binfmt-support
+# (installed with apt-get when missing). The armhf root (debootstrap --foreign, second stage
+# under qemu, Debian's python3-* packages; about 4-5 min) is cached in $MCR_ARMHF_CACHE
+# (default /var/cache/mcr-armhf) and rebuilt when absent or with --rebuild; a change of the
+# Debian package list is applied with apt inside the cached root. Each run installs the
+# project afresh into a new venv.
 #
-# Exit status: 0 check passed; 1 check failed (install, tests or flight); 2 cannot run on this
-# machine (the missing piece is named on one line: not root, no debootstrap, no qemu-arm,
-# binfmt_misc unavailable).
+# Exit status: 0 check passed; 1 check failed (install, tests, staged install or flight);
+# 2 cannot run on this machine (the missing piece is named on one line).
 set -euo pipefail
 
-HERE=$(cd "$(dirname "$0")" && pwd)
+# The whole script is one function, read by bash before it runs (an edit of this file during
+# a run cannot change the run).
+main() {
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 SRC=$(cd "$HERE/.." && pwd)
 CACHE=${MCR_ARMHF_CACHE:-/var/cache/mcr-armhf}
 SUITE=bookworm
 ROOT="$CACHE/$SUITE-armhf"
-# Compiled dependencies come from Debian (docs/deploy.md); pytest/hypothesis for the check.
+# Compiled dependencies come from Debian (docs/deploy.md); systemd for `mcr install`;
+# pytest and hypothesis for the check itself.
 DEBS=(python3 python3-venv python3-pip ca-certificates systemd
       python3-numpy python3-can python3-periphery python3-lxml python3-lz4 python3-zstandard
       python3-pytest python3-hypothesis)
-# Beside the tests the check leaves out on the board (hardware / host-tool ones skip by
-# themselves): everything under tests/ runs, one process, as on the host.
-PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -x -q -p no:cacheprovider"}
+PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -q -p no:cacheprovider"}
 REBUILD=0 RUN_TESTS=1 RUN_FLIGHT=1
 
 while [ $# -gt 0 ]; do
@@ -34,66 +39,44 @@ while [ $# -gt 0 ]; do
         --tests) shift; PYTEST_ARGS="$1" ;;
         --no-tests) RUN_TESTS=0 ;;
         --no-flight) RUN_FLIGHT=0 ;;
-        -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
-        *) echo "check-armhf: unknown option: $1" >&2; exit 2 ;;
+        -h|--help) sed -n '2,17p' "${BASH_SOURCE[0]}"; return 0 ;;
+        *) echo "check-armhf: unknown option: $1" >&2; return 2 ;;
     esac
     shift
 done
 
-say() { printf 'check-armhf: %s\n' "$*"; }
-cannot() { printf 'check-armhf: cannot run: %s\n' "$*" >&2; exit 2; }
 t0=$(date +%s)
-stamp() { printf '[%4ss] ' "$(( $(date +%s) - t0 ))"; }
 
 # ---- what the machine must have ------------------------------------------------------------
-[ "$(id -u)" = 0 ] || cannot "needs root (debootstrap and chroot); run it as root or with sudo"
-command -v debootstrap >/dev/null || cannot "debootstrap missing (apt-get install debootstrap)"
-QEMU=$(command -v qemu-arm-static || true)
-[ -n "$QEMU" ] || cannot "qemu-arm-static missing (apt-get install qemu-user-static binfmt-support)"
+[ "$(id -u)" = 0 ] || cannot "needs root (debootstrap, chroot, binfmt_misc); run it as root or with sudo"
+local missing=()
+command -v debootstrap >/dev/null || missing+=(debootstrap)
+command -v qemu-arm-static >/dev/null || missing+=(qemu-user-static)
+command -v update-binfmts >/dev/null || missing+=(binfmt-support)
+if [ ${#missing[@]} -gt 0 ]; then
+    command -v apt-get >/dev/null \
+        || cannot "missing ${missing[*]} and no apt-get to install them (Debian packages)"
+    stamp; say "apt-get install ${missing[*]}"
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+        --no-install-recommends "${missing[@]}"; } > "$CACHE.tools.log" 2>&1 \
+        || cannot "apt-get install ${missing[*]} failed (log $CACHE.tools.log)"
+fi
+QEMU=$(command -v qemu-arm-static)
 command -v unshare >/dev/null || cannot "unshare missing (apt-get install util-linux)"
 BINFMT=/proc/sys/fs/binfmt_misc
 if [ ! -e "$BINFMT/status" ]; then
     modprobe binfmt_misc 2>/dev/null || true
     mount -t binfmt_misc binfmt_misc "$BINFMT" 2>/dev/null \
-        || cannot "binfmt_misc is not mounted and cannot be mounted at $BINFMT (a container without it? run on the host or with --privileged)"
+        || cannot "binfmt_misc is not mounted and cannot be mounted at $BINFMT (a container without it? run on the host, or give the container binfmt_misc)"
 fi
-if [ ! -e "$BINFMT/qemu-arm" ]; then
-    command -v update-binfmts >/dev/null || cannot "update-binfmts missing (apt-get install binfmt-support)"
-    update-binfmts --enable qemu-arm 2>/dev/null || true
-fi
-[ -e "$BINFMT/qemu-arm" ] || cannot "no qemu-arm binfmt handler registered (update-binfmts --enable qemu-arm failed; is qemu-user-static installed?)"
-grep -q '^enabled' "$BINFMT/qemu-arm" || update-binfmts --enable qemu-arm \
-    || cannot "qemu-arm binfmt handler is disabled and cannot be enabled"
 grep -q '^enabled' "$BINFMT/status" || cannot "binfmt_misc is disabled ($BINFMT/status)"
+if [ ! -e "$BINFMT/qemu-arm" ] || ! grep -q '^enabled' "$BINFMT/qemu-arm"; then
+    update-binfmts --enable qemu-arm >/dev/null 2>&1 || true
+fi
+[ -e "$BINFMT/qemu-arm" ] && grep -q '^enabled' "$BINFMT/qemu-arm" \
+    || cannot "no enabled qemu-arm binfmt handler (update-binfmts --enable qemu-arm failed; is qemu-user-static installed?)"
 HOST_CA=/etc/ssl/certs/ca-certificates.crt
 [ -s "$HOST_CA" ] || cannot "host CA bundle $HOST_CA missing (apt-get install ca-certificates); pip inside the root needs it"
-
-# The Debian mirror the host's apt uses (so the check goes where this machine's apt goes);
-# debootstrap's own default when none is configured.
-mirror() {
-    local m=""
-    if [ -r /etc/apt/sources.list.d/debian.sources ]; then
-        m=$(awk '/^URIs:/ {print $2; exit}' /etc/apt/sources.list.d/debian.sources)
-    fi
-    if [ -z "$m" ] && [ -r /etc/apt/sources.list ]; then
-        m=$(awk '$1 == "deb" && $2 !~ /^\[/ && $0 ~ /debian\/? / {print $2; exit}' /etc/apt/sources.list)
-    fi
-    printf '%s' "$m"
-}
-
-# Run a command in the root, in a private mount namespace so the mounts vanish with it.
-in_root() {
-    unshare --mount --propagation private -- /bin/sh -ec '
-        root=$1; shift
-        mount -t proc proc "$root/proc"
-        mount --rbind /sys "$root/sys"
-        mount --rbind /dev "$root/dev"
-        mount -t tmpfs -o size=256m tmpfs "$root/dev/shm"
-        mount -t tmpfs -o size=1g tmpfs "$root/tmp"
-        exec chroot "$root" /usr/bin/env -i HOME=/root TERM=dumb LANG=C.UTF-8 \
-            PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin "$@"
-    ' in_root "$ROOT" "$@"
-}
 
 mkdir -p "$CACHE"
 exec 9>"$CACHE/.lock"
@@ -101,7 +84,7 @@ flock -n 9 || { say "another check holds $CACHE/.lock; waiting"; flock 9; }
 
 # ---- the root (cached) ---------------------------------------------------------------------
 # The base system comes from debootstrap once; the package list is brought up to date with apt
-# inside it on later runs, so adding a Debian package does not cost a new debootstrap.
+# inside it, so adding a Debian package does not cost a new debootstrap.
 base_key="$SUITE armhf minbase"
 if [ "$REBUILD" = 1 ] || [ "$(cat "$ROOT/.mcr-base-key" 2>/dev/null || true)" != "$base_key" ]; then
     stamp; say "building Debian $SUITE armhf root in $ROOT (cached for later runs)"
@@ -109,40 +92,41 @@ if [ "$REBUILD" = 1 ] || [ "$(cat "$ROOT/.mcr-base-key" 2>/dev/null || true)" !=
     # Only the base here: debootstrap's resolver does not follow virtual packages
     # (python3-zstandard needs python3-cffi-backend-api-*); apt installs DEBS below.
     # shellcheck disable=SC2046
-    debootstrap --foreign --arch=armhf --variant=minbase \
-        "$SUITE" "$ROOT.new" $(mirror) > "$CACHE/debootstrap-1.log" 2>&1 \
-        || { tail -20 "$CACHE/debootstrap-1.log"; say "FAILED: debootstrap first stage (log $CACHE/debootstrap-1.log)"; exit 1; }
+    debootstrap --foreign --arch=armhf --variant=minbase "$SUITE" "$ROOT.new" $(mirror) \
+        > "$CACHE/debootstrap-1.log" 2>&1 \
+        || fail_log "debootstrap first stage" "$CACHE/debootstrap-1.log"
     # With binfmt's F flag the interpreter is the host's; without it the root needs its own.
     install -D -m 755 "$QEMU" "$ROOT.new/usr/bin/qemu-arm-static"
     stamp; say "debootstrap second stage under qemu-arm"
     chroot "$ROOT.new" /debootstrap/debootstrap --second-stage > "$CACHE/debootstrap-2.log" 2>&1 \
-        || { tail -20 "$CACHE/debootstrap-2.log"; say "FAILED: debootstrap second stage (log $CACHE/debootstrap-2.log)"; exit 1; }
+        || fail_log "debootstrap second stage" "$CACHE/debootstrap-2.log"
     printf '%s\n' "$base_key" > "$ROOT.new/.mcr-base-key"
     rm -rf "$ROOT"
     mv "$ROOT.new" "$ROOT"
-    stamp; say "root ready"
 else
     stamp; say "using cached root $ROOT"
 fi
+cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
 if [ "$(cat "$ROOT/.mcr-debs" 2>/dev/null || true)" != "${DEBS[*]}" ]; then
     stamp; say "apt-get install in the root: ${DEBS[*]}"
-    cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
     in_root /bin/sh -ec "apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ${DEBS[*]} && apt-get clean" \
         > "$CACHE/apt.log" 2>&1 \
-        || { tail -20 "$CACHE/apt.log"; say "FAILED: apt-get install in the root (log $CACHE/apt.log)"; exit 1; }
+        || fail_log "apt-get install in the root" "$CACHE/apt.log"
     printf '%s\n' "${DEBS[*]}" > "$ROOT/.mcr-debs"
 fi
-in_root /bin/sh -c 'printf "root: %s %s, %s\n" "$(. /etc/os-release; echo "$PRETTY_NAME")" "$(uname -m)" "$(python3 --version)"'
+in_root /bin/sh -c 'printf "root: %s, %s, %s\n" "$(. /etc/os-release; echo "$PRETTY_NAME")" "$(uname -m)" "$(python3 --version)"'
 
 # ---- install the project by the documented path (docs/deploy.md) ---------------------------
 # Workstation side: a pure-Python wheel of the project. Board side: a venv that sees Debian's
-# compiled packages, and pip for the project and the pure / armv7 wheels.
+# compiled packages; pip adds the project and the pure / armv7 wheels (no compiler on the
+# board: pymavlink 2.4.50 has no armv7 wheel, its sdist builds a pure wheel when there is no
+# compiler; the build is kept in the root's pip cache for later runs).
 stamp; say "building the project wheel on the host"
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
-(cd "$SRC" && python3 -m pip wheel --quiet --no-deps --no-build-isolation -w "$WORK/dist" . ) \
-    > "$WORK/wheel.log" 2>&1 || (cd "$SRC" && python3 -m pip wheel --quiet --no-deps -w "$WORK/dist" .) \
-    > "$WORK/wheel.log" 2>&1 || { cat "$WORK/wheel.log"; say "FAILED: building the wheel"; exit 1; }
+if ! (cd "$SRC" && python3 -m pip wheel --quiet --no-deps -w "$WORK/dist" .) > "$WORK/wheel.log" 2>&1; then
+    cat "$WORK/wheel.log"; say "FAILED: building the wheel"; return 1
+fi
 WHEEL=$(ls "$WORK"/dist/*.whl)
 rm -rf "$ROOT/opt/mcr-check"
 mkdir -p "$ROOT/opt/mcr-check"
@@ -150,29 +134,34 @@ cp "$WHEEL" "$ROOT/opt/mcr-check/"
 # The tests run against the installed wheel, from a directory without the source packages.
 cp -r "$SRC/tests" "$ROOT/opt/mcr-check/tests"
 cp "$SRC/pyproject.toml" "$ROOT/opt/mcr-check/pyproject.toml"
+# the board file a user would give `mcr install` (the example shipped in the source tree)
+cp "$SRC/hal/boards/overo-summit.toml" "$ROOT/opt/mcr-check/board.toml"
 find "$ROOT/opt/mcr-check" -name __pycache__ -prune -exec rm -rf {} +
 cp "$HOST_CA" "$ROOT/etc/ssl/certs/ca-certificates.crt"
-cp /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
 
 stamp; say "pip install $(basename "$WHEEL") into a --system-site-packages venv (under qemu)"
 in_root /bin/sh -ec '
     rm -rf /opt/mcr/venv
+    command -v gcc >/dev/null && echo "note: the root has a C compiler" || true
     python3 -m venv --system-site-packages /opt/mcr/venv
-    /opt/mcr/venv/bin/pip install --quiet --disable-pip-version-check --only-binary=:all: \
-        /opt/mcr-check/*.whl
+    /opt/mcr/venv/bin/pip install --quiet --disable-pip-version-check /opt/mcr-check/*.whl
     /opt/mcr/venv/bin/python - <<EOF
 import importlib.metadata as md
+import sys
 for name in ("mcr-flight", "numpy", "python-can", "python-periphery", "pymavlink", "fastcrc",
              "mcap", "zstandard", "lz4", "lxml"):
     try:
-        print(f"  {name} {md.version(name)}")
+        dist = md.distribution(name)
     except md.PackageNotFoundError:
-        print(f"  {name} (not installed)")
+        print(f"  {name:18s} (not installed)")
+        continue
+    where = "venv (pip)" if str(dist.locate_file("")).startswith(sys.prefix) else "Debian"
+    print(f"  {name:18s} {dist.version:12s} {where}")
 EOF
     /opt/mcr/venv/bin/mcr --version
-' || { say "FAILED: installing the project in the armhf root"; exit 1; }
+' || { stamp; say "FAILED: installing the project in the armhf root"; return 1; }
 
-status=0
+local status=0
 # ---- unit tests ----------------------------------------------------------------------------
 if [ "$RUN_TESTS" = 1 ]; then
     stamp; say "pytest $PYTEST_ARGS (armv7l, under qemu)"
@@ -182,6 +171,20 @@ if [ "$RUN_TESTS" = 1 ]; then
     else
         stamp; say "FAILED: tests"; status=1
     fi
+fi
+
+# ---- mcr install into a staging root, as on the board --------------------------------------
+stamp; say "mcr install --board overo-summit.toml --root /tmp/stage; mcr uninstall --purge"
+if in_root /bin/sh -ec '
+    mkdir /tmp/stage
+    /opt/mcr/venv/bin/mcr install --board /opt/mcr-check/board.toml --root /tmp/stage | sed "s/^/  /"
+    ls -l /tmp/stage/etc/systemd/system/multi-user.target.wants/ | sed -n "s/^.* \(mcr[^ ]*\) -> /  wanted by multi-user.target: \1 -> /p"
+    /opt/mcr/venv/bin/mcr uninstall --root /tmp/stage --purge > /dev/null
+    test ! -e /tmp/stage/etc/mcr && test ! -e /tmp/stage/etc/systemd/system/mcr.target
+'; then
+    stamp; say "staged install and uninstall ok"
+else
+    stamp; say "FAILED: staged mcr install"; status=1
 fi
 
 # ---- 10 s lockstep SIL hover-recovery flight -----------------------------------------------
@@ -201,4 +204,39 @@ fi
 
 stamp
 if [ "$status" = 0 ]; then say "PASSED"; else say "FAILED"; fi
-exit "$status"
+return "$status"
+}
+
+say() { printf 'check-armhf: %s\n' "$*"; }
+cannot() { printf 'check-armhf: cannot run: %s\n' "$*" >&2; exit 2; }
+stamp() { printf '[%4ss] ' "$(( $(date +%s) - t0 ))"; }
+fail_log() { tail -20 "$2"; stamp; say "FAILED: $1 (log $2)"; exit 1; }
+
+# The Debian mirror the host's apt uses (so the check goes where this machine's apt goes);
+# debootstrap's own default when none is configured.
+mirror() {
+    local m=""
+    if [ -r /etc/apt/sources.list.d/debian.sources ]; then
+        m=$(awk '/^URIs:/ {print $2; exit}' /etc/apt/sources.list.d/debian.sources)
+    fi
+    if [ -z "$m" ] && [ -r /etc/apt/sources.list ]; then
+        m=$(awk '$1 == "deb" && $2 !~ /^\[/ {print $2; exit}' /etc/apt/sources.list)
+    fi
+    printf '%s' "$m"
+}
+
+# Run a command in the root, in a private mount namespace so the mounts vanish with it.
+in_root() {
+    unshare --mount --propagation private -- /bin/sh -ec '
+        root=$1; shift
+        mount -t proc proc "$root/proc"
+        mount --rbind /sys "$root/sys"
+        mount --rbind /dev "$root/dev"
+        mount -t tmpfs -o size=256m tmpfs "$root/dev/shm"
+        mount -t tmpfs -o size=1g tmpfs "$root/tmp"
+        exec chroot "$root" /usr/bin/env -i HOME=/root TERM=dumb LANG=C.UTF-8 \
+            PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin "$@"
+    ' in_root "$ROOT" "$@"
+}
+
+main "$@"

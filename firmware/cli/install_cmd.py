@@ -159,33 +159,41 @@ def unit_files(unit_dir: Path) -> list[Path]:
 
 
 def check_board_file(path: Path) -> bytes:
-    """The board file's bytes after checking that it is readable TOML with a board in it.
+    """The board file's bytes after validating it.
 
-    When the HAL's board loader is present it validates the file fully (devices, buses,
-    actuators); its one-line :class:`ConfigError` is passed on.
+    ``path`` is a file, or the name of a board file shipped with the HAL (``overo-summit``).
+    The HAL's board loader (:func:`hal.boards.loader.load_board`) validates it fully (devices,
+    buses, actuators) and its one-line error is passed on; without that loader the file must
+    at least be readable, non-empty TOML.
     """
+    loader = _board_loader()
+    if not path.exists() and path.suffix != ".toml" and loader is not None:
+        from importlib import resources
+
+        loader(str(path))  # a shipped board by name; raises naming it when there is none
+        return resources.files("hal.boards").joinpath(f"{path.name}.toml").read_bytes()
     if not path.is_file():
         raise InstallError(f"board file {path} not found")
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise InstallError(f"board file {path}: {exc.strerror}") from None
+    if loader is not None:
+        loader(path)
+        return data
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"board file {path}: not valid TOML: {exc}") from None
     if not doc:
         raise ConfigError(f"board file {path}: empty")
-    loader = _board_loader()
-    if loader is not None:
-        loader(path)
     return data
 
 
 def _board_loader():  # type: ignore[no-untyped-def]
-    """The HAL's board-file loader, or None while the HAL has none."""
+    """The HAL's board-file loader, or None in a build without it."""
     try:
-        from hal.board import load_board  # type: ignore[attr-defined]
+        from hal.boards.loader import load_board
     except ImportError:
         return None
     return load_board

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import stat
+from importlib import resources
 from pathlib import Path
 
 import pytest
@@ -28,11 +29,27 @@ needs_root_tools = pytest.mark.skipif(
 BOARD = """\
 [board]
 name = "test-overo"
+loop_rate_hz = 500
 
-[imu]
-driver = "invensense/mpu9250"
+[[imu]]
+name = "imu0"
+chip = "mpu9250"
 bus = "spi"
 device = "/dev/spidev1.0"
+
+[[esc]]
+name = "upper"
+index = 0
+driver = "sysfs"
+chip = 0
+channel = 0
+
+[[esc]]
+name = "lower"
+index = 1
+driver = "sysfs"
+chip = 1
+channel = 0
 """
 
 TARGET = """\
@@ -224,8 +241,24 @@ def test_malformed_board_file_is_refused_before_anything_is_written(root, units,
     bad.write_text("[board\nname = 1\n")
     rc = main(["install", "--board", str(bad), "--root", str(root), "--units", str(units)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "not valid TOML" in err[0]
+    assert rc == 2 and len(err) == 1 and "not valid TOML" in err[0] and str(bad) in err[0]
     assert _tree(root) == set()
+
+
+def test_board_file_the_hal_refuses_is_refused_with_its_reason(root, units, tmp_path, capsys):
+    bad = tmp_path / "no-esc.toml"
+    bad.write_text(BOARD.split("[[esc]]")[0])
+    rc = main(["install", "--board", str(bad), "--root", str(root), "--units", str(units)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "esc" in err[0]
+    assert _tree(root) == set()
+
+
+@needs_systemctl
+def test_shipped_board_is_installed_by_name(root, units):
+    install(Path("overo-summit"), root=root, units=units)
+    shipped = resources.files("hal.boards").joinpath("overo-summit.toml").read_bytes()
+    assert (root / "etc/mcr/board.toml").read_bytes() == shipped
 
 
 def test_missing_units_are_refused_before_anything_is_written(root, board, tmp_path):
