@@ -1,0 +1,473 @@
+"""Four quadrotors grasping and carrying a plate (aerial-grasping-quadrotors.md §7), lockstep SIL.
+
+The world: four :mod:`sil.quadrotor_dynamics` vehicles, the :mod:`sil.plate` plate and four
+gripper pads, integrated *together* in one RK4 step per loop period (contact forces are
+evaluated at every stage, so the stiff pad/plate coupling is integrated consistently).
+Each vehicle has its own firmware instance: its ESC models (sil/actuators.EscModel: throttle ->
+1 us PWM -> commanded rotor speed), its SOSM controller (firmware/control/quad_sosm.py) and
+quad-X mixer (firmware/allocation/quad_x.py), fed with its own true state (full state feedback,
+hypothesis (b) of §2.4; the loop-with-estimator integration is FlightLoop's, see the report),
+and its onboard grasp reference (firmware/grasp/reference.py). The grasp coordinator
+(firmware/grasp/coordinator.py) runs at 100 Hz with one period of link latency each way.
+
+Geometry (Tables 1-2; NED: north = x, east = y, down = -altitude): the approach end points
+(1, 1), (1.5, 1), (1.5, 1.5), (1, 1.5) at 1 m are the corners of a 0.5 m square centred on
+(1.25, 1.25); the plate (d = 0.7 m) is centred there at 1 m altitude, so each planned contact
+point is on the rim at azimuth 225, 315, 45, 135 deg, 3.5 mm inside the Table 2 end point.
+The contacts alternate between 2 cm above and 2 cm below the plate's mid-plane (the rim is
+5 cm high): four coplanar contacts make the virtual linkage E singular (§8.4: "when all contact
+points are coplanar"), so vehicles 1 and 3 carry their gripper pad 2 cm above their CG, 2 and 4
+2 cm below, each reaching 3.5 mm horizontally toward the plate (the fingertip, p_f of §6.1, is
+the pad surface; with it the Table 2 end point puts the pad exactly on the rim). With the
+Hummingbird's X rotors at 0.12 m from both axes the adjacent vehicles, 0.5 m apart, keep
+5.7 cm between propeller tips.
+
+Gripper: armed at the planned grasp time t_b (§7.2.3: "desired time to grasp the object is at
+1.88 s", Table 3); a pad latches on the first period at or after t_b in which its fingertip is
+within ``capture_m`` of its planned contact point and slower than ``capture_speed`` relative
+to it (the conclusion's "distance sensors ... determine that all UAVs are ready for contact to
+launch the attaching"). The plate is released at the first latch.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from firmware.airframe import Vehicle, load_vehicle
+from firmware.allocation.quad_x import make_allocator
+from firmware.control.quad_sosm import make_controller
+from firmware.errors import ScenarioError
+from firmware.grasp.coordinator import GraspCoordinator
+from firmware.grasp.plan import TABLE1_START, ApproachPlan, HoldPlan, LiftPlan
+from firmware.grasp.reference import VehicleGraspReference
+from firmware.param_defs import default_table
+from firmware.params import ParamTable
+from firmware.state import ActuatorCommand, ControlOutput, EstimatorState, Setpoint
+from hal.frames import quat_rotate, quat_rotate_inverse
+from sil.actuators import EscModel
+from sil.plate import N_STATE as PLATE_N
+from sil.plate import PlateSpec, PointContact, plate_deriv, rim_contact_points
+from sil.quadrotor_dynamics import N_STATE as QUAD_N
+from sil.quadrotor_dynamics import QuadParams, normalize_quat_in, quad_deriv
+
+SCENARIOS = ("grasp", "grasp-manipulate", "grasp-table2")
+PLATE_CENTRE = (1.25, 1.25, -1.0)
+CONTACT_AZIMUTH_DEG = (225.0, 315.0, 45.0, 135.0)
+CONTACT_HEIGHT_M = (-0.02, 0.02, -0.02, 0.02)  # plate frame z (down): 1, 3 above mid-plane
+
+
+@dataclass(frozen=True, slots=True)
+class GraspConfig:
+    """Scenario settings. Defaults: the paper's §7 with the choices documented above."""
+
+    name: str = "grasp"
+    loop_hz: int = 500
+    t_b: float = 1.88
+    approach_rate: float = 3.0  # printed Table 2: 4.0 (see firmware/grasp/plan.py)
+    capture_m: float = 0.01
+    capture_speed: float = 0.1
+    squeeze_n: float = 4.0
+    squeeze_ramp_s: float = 0.5
+    lift: bool = False
+    coordinator_hz: int = 100
+    log_hz: int = 100
+    start_jitter_m: float = 0.0  # seeded perturbation of Table 1's start points
+
+
+def config_for(name: str, seed: int) -> GraspConfig:
+    jitter = 0.0 if seed == 0 else 0.05
+    if name == "grasp":
+        return GraspConfig(name=name, start_jitter_m=jitter)
+    if name == "grasp-manipulate":
+        return GraspConfig(name=name, lift=True, start_jitter_m=jitter)
+    if name == "grasp-table2":
+        return GraspConfig(name=name, approach_rate=4.0, start_jitter_m=jitter)
+    raise ScenarioError(f"unknown grasp scenario {name!r} (known: {', '.join(SCENARIOS)})")
+
+
+class _Craft:
+    """One vehicle: truth state and its firmware instance."""
+
+    def __init__(self, index: int, vehicle: Vehicle, params: ParamTable,
+                 tip: tuple[float, float, float]) -> None:
+        self.index = index
+        self.P = QuadParams(vehicle)
+        self.x = [0.0] * QUAD_N
+        self.x[6] = 1.0
+        self.tip = tip  # gripper fingertip (pad surface), body FRD, m
+        self.escs = [EscModel(vehicle.esc, vehicle.rotor.max_speed_rad_s) for _ in range(4)]
+        self.wc = [0.0, 0.0, 0.0, 0.0]
+        self.ctrl = make_controller(vehicle, params)
+        self.alloc = make_allocator(vehicle, params)
+        self.est = EstimatorState()
+        self.sp = Setpoint()
+        self.out = ControlOutput()
+        self.act = ActuatorCommand()
+        self.ref: VehicleGraspReference | None = None
+        self.ext = [0.0] * 6  # contact force (NED) and torque (body) at the last stage
+
+    def tip_state(self, x: list[float]) -> tuple[float, ...]:
+        """Fingertip position and velocity, NED."""
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        rx, ry, rz = self.tip
+        ox, oy, oz = quat_rotate(qw, qx, qy, qz, rx, ry, rz)
+        p, q, r = x[10], x[11], x[12]
+        vx, vy, vz = quat_rotate(qw, qx, qy, qz, q * rz - r * ry, r * rx - p * rz, p * ry - q * rx)
+        return (x[0] + ox, x[1] + oy, x[2] + oz, x[3] + vx, x[4] + vy, x[5] + vz)
+
+    def firmware_tick(self, t: float, dt: float, vmax: float) -> None:
+        x, est = self.x, self.est
+        est.pos_n_m, est.pos_e_m, est.pos_d_m = x[0], x[1], x[2]
+        est.vel_n_m_s, est.vel_e_m_s, est.vel_d_m_s = x[3], x[4], x[5]
+        est.q_w, est.q_x, est.q_y, est.q_z = x[6], x[7], x[8], x[9]
+        est.rate_x_rad_s, est.rate_y_rad_s, est.rate_z_rad_s = x[10], x[11], x[12]
+        assert self.ref is not None
+        self.ref.fill(t, self.sp)
+        self.ctrl.update(est, self.sp, t, dt, self.out)
+        self.alloc.allocate(self.out, self.act)
+        m = self.act.motors
+        for i in range(4):
+            e = self.escs[i]
+            e.command(m[i], True)
+            self.wc[i] = e.w_cmd
+
+
+class GraspWorld:
+    """Lockstep world of the grasp scenarios. ``step()`` advances one loop period."""
+
+    def __init__(self, cfg: GraspConfig, seed: int = 0, vehicle: Vehicle | None = None,
+                 params: ParamTable | None = None) -> None:
+        self.cfg = cfg
+        self.vehicle = vehicle or load_vehicle("quad")
+        self.params = params or default_table()
+        self.dt = 1.0 / cfg.loop_hz
+        self.t = 0.0
+        self.n_tick = 0
+        self.plate = PlateSpec()
+        self.xp = [0.0] * PLATE_N
+        self.xp[0], self.xp[1], self.xp[2] = PLATE_CENTRE
+        self.xp[6] = 1.0
+        self.plate_held = True
+        self.plan_pts = rim_contact_points(
+            self.plate, [math.radians(a) for a in CONTACT_AZIMUTH_DEG], list(CONTACT_HEIGHT_M))
+        self.contacts = [PointContact() for _ in range(4)]
+        obj_plan = LiftPlan(h0=-PLATE_CENTRE[2]) if cfg.lift else HoldPlan(-PLATE_CENTRE[2])
+        self.obj_plan = obj_plan
+        rng = random.Random(seed)
+        self.crafts: list[_Craft] = []
+        for i in range(4):
+            c = _Craft(i, self.vehicle, self.params, self._tip_offset(i))
+            sx, sy, sz = TABLE1_START[i]
+            j = cfg.start_jitter_m
+            c.x[0] = sx + (rng.uniform(-j, j) if j else 0.0)
+            c.x[1] = sy + (rng.uniform(-j, j) if j else 0.0)
+            c.x[2] = -sz + (rng.uniform(-j, j) if j else 0.0)
+            w = math.sqrt(c.P.m * c.P.g / (4.0 * c.P.kt))
+            for k in range(4):
+                c.x[13 + k] = w
+            c.ref = VehicleGraspReference(
+                i, ApproachPlan(i, rate=cfg.approach_rate), obj_plan, PLATE_CENTRE, c.tip,
+                self.contacts[i].k, cfg.squeeze_n, cfg.squeeze_ramp_s)
+            self.crafts.append(c)
+        self.coord = GraspCoordinator(PLATE_CENTRE, squeeze_n=cfg.squeeze_n,
+                                      squeeze_ramp_s=cfg.squeeze_ramp_s,
+                                      rate_hz=cfg.coordinator_hz,
+                                      object_weight_n=self.plate.mass_kg * self.plate.g)
+        self._coord_div = cfg.loop_hz // cfg.coordinator_hz
+        self._log_div = cfg.loop_hz // cfg.log_hz
+        self._pending_ff = np.zeros((4, 3))
+        self._pending_tgrasp = math.inf
+        self.log = _Log()
+        self.first_within: list[float] = [math.inf] * 4
+        self.dist_at_tb: list[float] = [math.nan] * 4
+
+    def _tip_offset(self, i: int) -> tuple[float, float, float]:
+        """Fingertip (pad surface) in body FRD at yaw 0: at the CG's height offset of its
+        contact, and reaching horizontally from the Table 2 end point to the rim."""
+        end = ApproachPlan(i).end_point()
+        cx, cy, cz = self.plan_pts[i]
+        return (PLATE_CENTRE[0] + cx - end[0], PLATE_CENTRE[1] + cy - end[1], cz)
+
+    # -- physics ------------------------------------------------------------------------
+    def _contact_forces(self, xs: list[list[float]], xp: list[float]) -> None:
+        for c, pad in zip(self.crafts, self.contacts, strict=True):
+            ext = c.ext
+            if not pad.latched:
+                ext[0] = ext[1] = ext[2] = ext[3] = ext[4] = ext[5] = 0.0
+                continue
+            x = xs[c.index]
+            tx, ty, tz, tvx, tvy, tvz = c.tip_state(x)
+            px, py, pz, pvx, pvy, pvz = pad.point_ned(xp)
+            k, d = pad.k, pad.c
+            fx = k * (tx - px) + d * (tvx - pvx)
+            fy = k * (ty - py) + d * (tvy - pvy)
+            fz = k * (tz - pz) + d * (tvz - pvz)
+            f = pad.force
+            f[0], f[1], f[2] = fx, fy, fz
+            # on the vehicle: -f at the fingertip
+            bx, by, bz = quat_rotate_inverse(x[6], x[7], x[8], x[9], -fx, -fy, -fz)
+            rx, ry, rz = c.tip
+            ext[0], ext[1], ext[2] = -fx, -fy, -fz
+            ext[3] = ry * bz - rz * by
+            ext[4] = rz * bx - rx * bz
+            ext[5] = rx * by - ry * bx
+
+    def _plate_load(self, xp: list[float]) -> tuple[float, ...]:
+        fn = fe = fd = tx = ty = tz = 0.0
+        qw, qx, qy, qz = xp[6], xp[7], xp[8], xp[9]
+        for pad in self.contacts:
+            if not pad.latched:
+                continue
+            f = pad.force
+            fn += f[0]
+            fe += f[1]
+            fd += f[2]
+            bx, by, bz = quat_rotate_inverse(qw, qx, qy, qz, f[0], f[1], f[2])
+            rx, ry, rz = pad.r_body
+            tx += ry * bz - rz * by
+            ty += rz * bx - rx * bz
+            tz += rx * by - ry * bx
+        return fn, fe, fd, tx, ty, tz
+
+    def _derivs(self, xs: list[list[float]], xp: list[float]) -> tuple[list, tuple | None]:
+        self._contact_forces(xs, xp)
+        out = []
+        for c in self.crafts:
+            w, e = c.wc, c.ext
+            out.append(quad_deriv(c.P, xs[c.index], w[0], w[1], w[2], w[3],
+                                  e[0], e[1], e[2], e[3], e[4], e[5]))
+        dp = None if self.plate_held else plate_deriv(self.plate, xp, *self._plate_load(xp))
+        return out, dp
+
+    def _physics(self, h: float) -> None:
+        xs0 = [c.x for c in self.crafts]
+        xp0 = self.xp
+        held = self.plate_held
+
+        def add(xs, xp, ks, kp, a):
+            nxs = [[xi + a * ki for xi, ki in zip(x, k, strict=True)] for x, k in zip(xs, ks,
+                                                                                      strict=True)]
+            nxp = xp if held else [xi + a * ki for xi, ki in zip(xp, kp, strict=True)]
+            return nxs, nxp
+
+        k1, p1 = self._derivs(xs0, xp0)
+        xs, xp = add(xs0, xp0, k1, p1, 0.5 * h)
+        k2, p2 = self._derivs(xs, xp)
+        xs, xp = add(xs0, xp0, k2, p2, 0.5 * h)
+        k3, p3 = self._derivs(xs, xp)
+        xs, xp = add(xs0, xp0, k3, p3, h)
+        k4, p4 = self._derivs(xs, xp)
+        h6 = h / 6.0
+        for c, a, b, cc, d in zip(self.crafts, k1, k2, k3, k4, strict=True):
+            x = c.x
+            for i in range(QUAD_N):
+                x[i] += h6 * (a[i] + 2.0 * (b[i] + cc[i]) + d[i])
+            normalize_quat_in(x)
+        if not held:
+            x = self.xp
+            for i in range(PLATE_N):
+                x[i] += h6 * (p1[i] + 2.0 * (p2[i] + p3[i]) + p4[i])
+            normalize_quat_in(x)
+        # contact forces at the end of the step, for logs and the next step's plate check
+        self._contact_forces([c.x for c in self.crafts], self.xp)
+
+    # -- grippers and coordinator ----------------------------------------------------------
+    def _planned_point(self, i: int) -> tuple[float, float, float, float, float, float]:
+        pad = PointContact()
+        pad.r_body = self.plan_pts[i]
+        return pad.point_ned(self.xp)
+
+    def _grippers(self) -> None:
+        t, cfg = self.t, self.cfg
+        for c, pad in zip(self.crafts, self.contacts, strict=True):
+            tip = c.tip_state(c.x)
+            cp = self._planned_point(c.index)
+            dist = math.dist(tip[:3], cp[:3])
+            if dist <= cfg.capture_m and math.isinf(self.first_within[c.index]):
+                self.first_within[c.index] = t
+            if math.isnan(self.dist_at_tb[c.index]) and t >= cfg.t_b - 1e-9:
+                self.dist_at_tb[c.index] = dist
+            if pad.latched or t < cfg.t_b - 1e-9:
+                continue
+            rel = math.dist(tip[3:], cp[3:])
+            if dist <= cfg.capture_m and rel <= cfg.capture_speed:
+                pad.latch(self.xp, tip[:3], t)
+                assert c.ref is not None
+                c.ref.on_latch(t, pad.r_body)
+                self.plate_held = False
+
+    def _coordinator(self) -> None:
+        # the outputs computed last period arrive now (one period of link latency each way)
+        for c in self.crafts:
+            ff = c.ctrl.force_ff
+            row = self._pending_ff[c.index]
+            ff[0], ff[1], ff[2] = float(row[0]), float(row[1]), float(row[2])
+            assert c.ref is not None
+            c.ref.t_grasp = self._pending_tgrasp
+        tips = np.array([c.tip_state(c.x) for c in self.crafts])
+        h = self.obj_plan.altitude(self.t)[0]
+        target = np.array([PLATE_CENTRE[0], PLATE_CENTRE[1], -h])
+        co = self.coord
+        co.step(self.t, tips[:, :3], tips[:, 3:], [p.latched for p in self.contacts], target,
+                np.array([p.r_body for p in self.contacts]))
+        self._pending_ff = co.force_ff.copy()
+        self._pending_tgrasp = co.t_grasp
+
+    # -- the period -----------------------------------------------------------------------
+    def step(self) -> None:
+        dt = self.dt
+        if self.n_tick % self._coord_div == 0:
+            self._coordinator()
+        vmax = self.vehicle.rotor.max_speed_rad_s
+        for c in self.crafts:
+            c.firmware_tick(self.t, dt, vmax)
+        if self.n_tick % self._log_div == 0:
+            self.log.record(self)
+        self._physics(dt)
+        self.t = (self.n_tick + 1) * dt
+        self.n_tick += 1
+        self._grippers()
+
+
+class _Log:
+    """Samples at log_hz for the summary and the figures (the world, not the RT loop)."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.pos: list[list[tuple[float, float, float]]] = []
+        self.ref: list[list[tuple[float, float, float]]] = []
+        self.cmd: list[list[tuple[float, float, float, float]]] = []
+        self.plate: list[tuple[float, ...]] = []
+        self.forces: list[list[tuple[float, float, float]]] = []
+        self.normal: list[list[float]] = []
+        self.tangent: list[list[float]] = []
+        self.ranks: list[tuple[int, int, int]] = []
+        self.smallest: list[tuple[float, float, float]] = []
+        self.obj_est: list[tuple[float, float, float]] = []
+        self.plate_target: list[float] = []
+        self.latched: list[int] = []
+
+    def record(self, w: GraspWorld) -> None:
+        self.t.append(w.t)
+        self.pos.append([tuple(c.x[0:3]) for c in w.crafts])
+        self.ref.append([(c.sp.pos_n_m, c.sp.pos_e_m, c.sp.pos_d_m) for c in w.crafts])
+        self.cmd.append([(c.out.thrust_n, c.out.tau_x_nm, c.out.tau_y_nm, c.out.tau_z_nm)
+                         for c in w.crafts])
+        self.plate.append(tuple(w.xp[0:10]))
+        self.forces.append([tuple(p.force) for p in w.contacts])
+        nt = [p.normal_tangential(w.xp) if p.latched else (0.0, 0.0) for p in w.contacts]
+        self.normal.append([a for a, _ in nt])
+        self.tangent.append([b for _, b in nt])
+        self.ranks.append(w.coord.ranks)
+        self.smallest.append(w.coord.smallest)
+        self.obj_est.append(tuple(float(v) for v in w.coord.p_o))
+        self.plate_target.append(w.obj_plan.altitude(w.t)[0])
+        self.latched.append(sum(1 for p in w.contacts if p.latched))
+
+
+def _total_variation(cmds: list[tuple[float, ...]], duration: float) -> list[float]:
+    tv = [0.0] * 4
+    for a, b in zip(cmds, cmds[1:], strict=False):
+        for k in range(4):
+            tv[k] += abs(b[k] - a[k])
+    return [v / duration for v in tv]
+
+
+def summarize(w: GraspWorld, wall_s: float) -> dict:
+    """Pass criteria and figures of a finished run (see the issue's list)."""
+    cfg, lg = w.cfg, w.log
+    latch = [p.t_latch for p in w.contacts]
+    all_latched = all(p.latched for p in w.contacts)
+    t_grasp = w.coord.t_grasp
+    spread = (max(latch) - min(latch)) if all_latched else math.inf
+    idx_after = [i for i, t in enumerate(lg.t) if t > t_grasp + 1e-9]
+    idx_squeezed = [i for i in idx_after if lg.t[i] >= t_grasp + cfg.squeeze_ramp_s]
+    ranks_after = [lg.ranks[i] for i in idx_after]
+    small_after = [lg.smallest[i] for i in idx_after]
+    min_ranks = [min(r[k] for r in ranks_after) for k in range(3)] if ranks_after else [0, 0, 0]
+    min_small = [min(s[k] for s in small_after) for k in range(3)] if small_after else [0, 0, 0]
+    min_normal = min((min(lg.normal[i]) for i in idx_squeezed), default=math.nan)
+    min_normal_all = min((min(lg.normal[i]) for i in idx_after), default=math.nan)
+    ratio = max((lg.tangent[i][k] / lg.normal[i][k] for i in idx_squeezed for k in range(4)
+                 if lg.normal[i][k] > 0.0), default=math.nan)
+    # chattering: total variation per second of the commanded thrust and torques
+    tv_vehicle = []
+    for k in range(4):
+        cmds = [row[k] for row in lg.cmd]
+        tv_vehicle.append(_total_variation(cmds, lg.t[-1] - lg.t[0] if len(lg.t) > 1 else 1.0))
+    # plate altitude tracking
+    alt_err = [(-lg.plate[i][2]) - lg.plate_target[i] for i in idx_after]
+    plate_drift = [math.dist(lg.plate[i][0:3], PLATE_CENTRE) for i in idx_after]
+    est_err = [math.dist(lg.plate[i][0:3], lg.obj_est[i]) for i in idx_after]
+    series_step = max(1, len(lg.t) // 100)
+    summary = {
+        "scenario": cfg.name,
+        "duration_s": round(w.t, 6),
+        "wall_s": round(wall_s, 3),
+        "real_time_factor": round(w.t / wall_s, 2) if wall_s > 0 else None,
+        "t_b_s": cfg.t_b,
+        "approach_rate_per_s": cfg.approach_rate,
+        "distance_to_contact_at_t_b_m": [round(d, 5) for d in w.dist_at_tb],
+        "first_within_capture_s": [round(t, 4) if math.isfinite(t) else None
+                                   for t in w.first_within],
+        "latch_times_s": [round(t, 4) if math.isfinite(t) else None for t in latch],
+        "latch_spread_s": round(spread, 4) if math.isfinite(spread) else None,
+        "t_grasp_s": round(t_grasp, 4) if math.isfinite(t_grasp) else None,
+        "min_rank_after_grasp": {"G_r": min_ranks[0], "E": min_ranks[1], "Q": min_ranks[2]},
+        "min_singular_after_grasp": {"G_r": min_small[0], "E": min_small[1], "Q": min_small[2]},
+        "singular_series": {
+            "t_s": [round(lg.t[i], 3) for i in range(0, len(lg.t), series_step)],
+            "G_r": [lg.smallest[i][0] for i in range(0, len(lg.t), series_step)],
+            "E": [lg.smallest[i][1] for i in range(0, len(lg.t), series_step)],
+            "Q": [lg.smallest[i][2] for i in range(0, len(lg.t), series_step)],
+        },
+        "squeeze_n": cfg.squeeze_n,
+        "min_normal_force_after_ramp_n": min_normal,
+        "min_normal_force_after_grasp_n": min_normal_all,
+        "max_tangential_to_normal": ratio,
+        "friction_mu": w.contacts[0].mu,
+        "chattering_tv_per_s": {"thrust_n": [round(v[0], 3) for v in tv_vehicle],
+                                "tau_x_nm": [round(v[1], 4) for v in tv_vehicle],
+                                "tau_y_nm": [round(v[2], 4) for v in tv_vehicle],
+                                "tau_z_nm": [round(v[3], 4) for v in tv_vehicle]},
+        "plate_altitude_error_max_m": max((abs(e) for e in alt_err), default=math.nan),
+        "plate_altitude_error_rms_m": (math.sqrt(sum(e * e for e in alt_err) / len(alt_err))
+                                       if alt_err else math.nan),
+        "plate_max_displacement_m": max(plate_drift, default=math.nan),
+        "object_pose_estimate_error_max_m": max(est_err, default=math.nan),
+    }
+    passes = {
+        "within_1cm_at_t_b": all(math.isfinite(d) and d <= 0.01 for d in w.dist_at_tb),
+        "contacts_within_20ms": math.isfinite(spread) and spread <= 0.020,
+        "ranks_full_after_grasp": bool(ranks_after) and min_ranks == [6, 6, 12],
+        "squeeze_positive": math.isfinite(min_normal) and min_normal > 0.0,
+    }
+    if cfg.lift:
+        passes["plate_altitude_error_below_5cm"] = (
+            bool(alt_err) and summary["plate_altitude_error_max_m"] < 0.05)
+    summary["pass"] = passes
+    summary["passed"] = all(passes.values())
+    return summary
+
+
+def run_grasp_world(name: str, duration_s: float, seed: int = 0) -> GraspWorld:
+    cfg = config_for(name, seed)
+    if not (math.isfinite(duration_s) and 0.0 < duration_s <= 600.0):
+        raise ScenarioError(f"grasp scenario duration {duration_s} s outside (0, 600]")
+    w = GraspWorld(cfg, seed=seed)
+    n = int(round(duration_s * cfg.loop_hz))
+    for _ in range(n):
+        w.step()
+    return w
+
+
+def run_grasp_scenario(name: str, duration_s: float, seed: int = 0) -> dict:
+    """Run a grasp scenario in lockstep and return its JSON-ready summary."""
+    t0 = time.perf_counter()
+    w = run_grasp_world(name, duration_s, seed)
+    return summarize(w, time.perf_counter() - t0)
