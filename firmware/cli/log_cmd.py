@@ -1,4 +1,4 @@
-"""``mcr log {info,plot,export,recover}``: review and repair flight logs (MCAP).
+"""``mcr log {info,plot,export,recover,replay}``: review and repair flight logs (MCAP).
 
 A bad, foreign or unreadable file is one line on stderr and exit status 2 (via
 :class:`firmware.logs.reader.LogFileError`, an McrError).
@@ -36,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("output")
     pr.set_defaults(func=_recover)
 
+    pl = lsub.add_parser("replay", help="feed the logged sensor samples to the firmware and "
+                                        "compare its outputs bit for bit (as mcr sil --replay)")
+    pl.add_argument("file")
+    pl.add_argument("--vehicle", default=None, help="vehicle (default: the log's airframe)")
+    pl.set_defaults(func=_replay)
+
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
@@ -61,6 +67,14 @@ def _export(args: argparse.Namespace) -> int:
     for p in export_csv(args.file, args.csv, args.topic):
         print(p)
     return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from firmware.logs.replay import replay
+
+    res = replay(args.file, args.vehicle)
+    print(json.dumps(res.as_dict(), indent=2))
+    return 0 if res.bit_exact else 1
 
 
 def _recover(args: argparse.Namespace) -> int:

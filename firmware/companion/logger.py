@@ -41,6 +41,7 @@ from firmware import __version__
 from firmware.bridge.records import SPECS, TELEMETRY_FIELDS, Kind
 from firmware.companion.service import CommandSink
 from firmware.logs import schemas as S
+from firmware.logs.build import build_id
 from firmware.logs.mcap_writer import McapWriter
 from firmware.logs.protobuf import FlatCodec, encode
 from firmware.params import ParamTable
@@ -192,7 +193,8 @@ class McapLogger:
             "boot_time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                            time.gmtime(self._boot_ns // 1_000_000_000)),
             "boot_time_ns": str(self._boot_ns), "sequence": str(seq),
-            "firmware_version": __version__, "time_base": "monotonic ns since boot",
+            "firmware_version": __version__, "firmware_build": build_id(),
+            "time_base": "monotonic ns since boot",
             "frames": "NED inertial, FRD body, quaternion scalar-first body->NED",
             **self._metadata,
         })

@@ -157,7 +157,8 @@ def format_info(info: LogInfo) -> str:
     fl = info.metadata.get("mcr.flight")
     if fl:
         lines.append(f"flight:    boot {fl.get('boot_time_utc', '?')} seq {fl.get('sequence', '?')}"
-                     f" firmware {fl.get('firmware_version', '?')}")
+                     f" firmware {fl.get('firmware_version', '?')}"
+                     f" build {fl.get('firmware_build', '?')}")
     if info.bad_chunks:
         lines.append(f"damaged:   {info.bad_chunks} chunk(s) skipped")
     if info.logger:

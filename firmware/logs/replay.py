@@ -226,6 +226,16 @@ def replay(path: str, vehicle_name: str | None = None) -> ReplayResult:
     if not ticks:
         raise LogFileError(f"{path}: no TELEMETRY in this log, nothing to replay")
     flight = meta.get("mcr.flight", {})
+    from firmware.logs.build import build_id
+
+    logged_build = flight.get("firmware_build")
+    if logged_build is None:
+        notes.append("the log does not say which firmware build wrote it")
+    elif logged_build != build_id():
+        notes.append(f"log written by firmware build {logged_build}, replaying with "
+                     f"{build_id()}: outputs may differ")
+    if not snapshot:
+        notes.append("no parameter snapshot in the log: replaying with default parameters")
     vehicle = load_vehicle(vehicle_name or flight.get("airframe", "mcr"))
     params = default_table()
     for name, value in snapshot.items():
