@@ -103,6 +103,8 @@ class FlightLoop:
         self._zeros = [0.0] * 4
         self._spec = {k: s.struct for k, s in SPECS.items()}
         self._idle = float(params["MOT_IDLE_FRAC"])
+        self._land_speed = float(params["LAND_SPEED"])
+        self._still_ticks = 0
         self.reject_count = 0
         self.last_result = Result.UNCHANGED
         params.subscribe(self._on_param)
@@ -113,6 +115,8 @@ class FlightLoop:
             self.controller.configure(self.params)
         elif name == "MOT_IDLE_FRAC":
             self._idle = float(value)
+        elif name == "LAND_SPEED":
+            self._land_speed = float(value)
 
     def _event(self, now: int, code: int, severity: int, arg: float) -> None:
         if self.out is not None:
@@ -279,12 +283,23 @@ class FlightLoop:
         self.tick_count += 1
 
     def _landing_setpoint(self, now: int) -> None:
-        """Descend at 0.5 m/s; touchdown when the vehicle stops descending near the ground."""
+        """Descend at LAND_SPEED; touchdown when the vehicle stops descending for 0.5 s.
+
+        Land detector (PX4-like): at least 1 s in LANDING, then the estimated vertical speed
+        below a quarter of the commanded descent rate for 0.5 s while descent is commanded.
+        """
         sp, st = self.sp, self.est
-        sp.vel_d_m_s = 0.5
-        sp.pos_d_m = st.pos_d_m + 0.25  # keep the position error constant: steady descent
-        if abs(st.vel_d_m_s) < 0.05 and self.ctrl.thrust_n < 0.7 * 9.8 * self.vehicle.mass.mass_kg:
+        speed = self._land_speed
+        sp.vel_d_m_s = speed
+        sp.pos_d_m = st.pos_d_m  # no position error: the altitude law tracks the descent rate
+        since_ns = now - self.modes.changed_ns
+        if abs(st.vel_d_m_s) < 0.25 * speed and since_ns > 1_000_000_000:
+            self._still_ticks += 1
+        else:
+            self._still_ticks = 0
+        if self._still_ticks >= self.rate_hz // 2:
             self.modes.landed(now)
+            self._still_ticks = 0
             self._event(now, Event.MODE, 0, float(self.modes.mode))
 
     def _telemetry(self, now: int, mode: int) -> None:

@@ -47,6 +47,7 @@ CORE_PARAMS: tuple[ParamDef, ...] = (
              "Magnetic declination (Compiegne, WMM2010: +0.8 deg)", P),
     ParamDef("EST_INIT_N", int, 500, 10, 5000, "samples", "IMU samples averaged at start", P),
     # modes
+    ParamDef("LAND_SPEED", float, 0.5, 0.1, 2.0, "m/s", "Descent rate in LANDING", P),
     ParamDef("MOT_IDLE_FRAC", float, 0.15, 0.0, 0.5, "", "Rotor idle speed / max when armed", P),
 )
 

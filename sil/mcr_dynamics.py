@@ -157,7 +157,7 @@ class McrDynamics:
         fy = fry - kd * self.cda_xy * vb
         fz = fpz + frz - kd * self.cda_z * wb - tc
         m_inv = 1.0 / self.m
-        # ground contact (penalty spring-damper + viscous friction), NED
+        # external force (NED), e.g. wind gusts or a tether
         gn = self.ext_fn
         ge = self.ext_fe
         gd = self.ext_fd
@@ -239,9 +239,22 @@ class McrDynamics:
             self.on_ground = True
             # resting on the ground: the specific force is the reaction (-g along NED up)
             self.sf_x, self.sf_y, self.sf_z = self._gravity_body_neg()
-            # landing gear holds the vehicle level and stops rotation
+            # the landing gear stands the vehicle upright and stops its rotation: roll and
+            # pitch relax to zero (tau = 50 ms) keeping the heading
             self.p = self.q = 0.0
             self.r *= 0.9
+            qw, qz = self.qw, self.qz
+            n = math.sqrt(qw * qw + qz * qz)
+            if n > 1e-9:
+                a = 0.04
+                tw, tz = qw / n, qz / n
+                self.qw += a * (tw - qw)
+                self.qx *= 1.0 - a
+                self.qy *= 1.0 - a
+                self.qz += a * (tz - qz)
+                k = 1.0 / math.sqrt(self.qw ** 2 + self.qx ** 2 + self.qy ** 2 + self.qz ** 2)
+                self.qw, self.qx, self.qy, self.qz = (self.qw * k, self.qx * k, self.qy * k,
+                                                      self.qz * k)
         else:
             self.on_ground = False
 

@@ -115,6 +115,12 @@ class Flight:
         self.alt_checked = False
         self.trace: Trace | None = None
         self._script = self._hover_script() if scenario.hold_s > 0.0 else []
+        for t_s, name, p1, p2, p3, p4 in scenario.script:
+            cmd = CommandId[name]
+            self._script.append((self.release_ns + int(round(t_s * 1e9)),
+                                 lambda c=cmd, a=(p1, p2, p3, p4): self.loop.command(c, *a)))
+        self._script.sort(key=lambda e: e[0])
+        self.ground = GroundStats() if scenario.kind == "ground" else None
 
     def _hover_script(self) -> list[tuple[int, Callable[[], object]]]:
         """Commands before release: arm when the estimator is up, take off at -1 s."""
@@ -149,6 +155,9 @@ class Flight:
             self._evaluate()
 
     def _evaluate(self) -> None:
+        if self.ground is not None:
+            self._evaluate_ground()
+            return
         m, sc = self.backend.model, self.scenario
         t = self.t_s
         roll, pitch, yaw = euler_from_quat(m.qw, m.qx, m.qy, m.qz)
@@ -182,6 +191,24 @@ class Flight:
             tr.motors.append((self.loop.act.motors[0], self.loop.act.motors[1]))
             tr.servos.append((self.loop.act.servos[0], self.loop.act.servos[1]))
 
+    def _evaluate_ground(self) -> None:
+        m, gs, t = self.backend.model, self.ground, self.t_s
+        assert gs is not None
+        alt = m.ground_d - m.pd
+        gs.max_alt = max(gs.max_alt, alt)
+        gs.min_alt = min(gs.min_alt, alt)
+        if 10.0 <= t <= 12.0:
+            gs.takeoff_err = max(gs.takeoff_err, abs(alt - 2.0))
+        if 18.0 <= t <= 20.0:
+            err = math.sqrt((m.pn - 1.0) ** 2 + m.pe ** 2 + (alt - 2.0) ** 2)
+            gs.position_err = max(gs.position_err, err)
+        if t > 20.0:
+            if gs.touchdown_s is None and m.on_ground:
+                gs.touchdown_s = t
+            elif gs.touchdown_s is not None:
+                gs.bounce = max(gs.bounce, alt)
+        gs.mode = self.loop.modes.mode.text
+
     def run(self, duration_s: float, progress: bool = False) -> None:
         end_ns = self.release_ns + int(round(duration_s * 1e9))
         next_report = self.release_ns
@@ -207,6 +234,9 @@ class Flight:
 
     def summary(self, duration_s: float, wall_s: float) -> dict[str, Any]:
         sc = self.scenario
+        rtf = round((duration_s + sc.hold_s) / wall_s, 2) if wall_s > 0 else None
+        if self.ground is not None:
+            return self._ground_summary(duration_s, rtf)
         names = ("roll", "pitch", "yaw")
         settle = {n: round(a.last_bad_s, 4) for n, a in zip(names, self.axes, strict=True)}
         passed = (
@@ -236,8 +266,54 @@ class Flight:
             },
             "loop_hz": int(self.params["LOOP_RATE_HZ"]),
             "physics_hz": self.backend.options.physics_hz,
-            "real_time_factor": round((duration_s + sc.hold_s) / wall_s, 2) if wall_s > 0 else None,
+            "real_time_factor": rtf,
         }
+
+
+@dataclass(slots=True)
+class GroundStats:
+    """Streaming statistics of a takeoff/landing flight."""
+
+    max_alt: float = 0.0
+    min_alt: float = 0.0
+    takeoff_err: float = 0.0
+    position_err: float = 0.0
+    touchdown_s: float | None = None
+    bounce: float = 0.0
+    mode: str = "disarmed"
+
+
+def _ground_summary(flight: Flight, duration_s: float, rtf: float | None) -> dict[str, Any]:
+    gs = flight.ground
+    assert gs is not None
+    scripted = bool(flight.scenario.script)
+    passed = (
+        scripted
+        and duration_s >= 25.0
+        and gs.takeoff_err <= 0.1
+        and gs.position_err <= 0.1
+        and gs.touchdown_s is not None
+        and gs.bounce <= 0.01
+        and gs.min_alt >= -1e-9
+        and gs.mode == "armed"
+    )
+    return {
+        "scenario": flight.scenario.name,
+        "passed": bool(passed),
+        "duration_s": duration_s,
+        "seed": flight.seed,
+        "max_altitude_m": round(gs.max_alt, 4),
+        "takeoff_altitude_error_m": round(gs.takeoff_err, 4),
+        "position_error_m": round(gs.position_err, 4),
+        "touchdown_s": None if gs.touchdown_s is None else round(gs.touchdown_s, 3),
+        "bounce_m": round(gs.bounce, 5),
+        "below_ground_m": round(max(0.0, -gs.min_alt), 6),
+        "final_mode": gs.mode,
+        "real_time_factor": rtf,
+    }
+
+
+Flight._ground_summary = lambda self, d, r: _ground_summary(self, d, r)  # type: ignore[attr-defined]
 
 
 def run_scenario(

@@ -8,6 +8,12 @@ for 2 s: the firmware boots, initialises its attitude from the accelerometer and
 magnetometer and its gyro bias, arms, and spins the rotors up. Pass: |roll|, |pitch|,
 |yaw| within 1 deg and their rates within 5 deg/s by t = 5 s after release and from then
 on, and altitude within 0.1 m of the set altitude from then on.
+
+``ground-idle`` starts the MCR disarmed and level on the ground (rigid ground contact:
+it rests, takes off and lands without bouncing or sinking) for a ground station to arm,
+take off, move and land it (real-time SIL). ``takeoff-land`` scripts the same: arm,
+take off to 2 m, move 1 m north, land; pass: the altitude reached within 0.1 m, the
+position target within 0.1 m, landed and disarmable, no bounce and never below ground.
 """
 
 from __future__ import annotations
@@ -37,6 +43,9 @@ class Scenario:
     angle_tol_deg: float = 1.0
     rate_tol_deg_s: float = 5.0
     altitude_tol_m: float = 0.1
+    # commands after release (or after start when hold_s = 0): (t_s, command name, p1..p4)
+    script: tuple[tuple[float, str, float, float, float, float], ...] = ()
+    kind: str = "hover"  # "hover" (attitude/altitude criteria) or "ground" (takeoff/land)
     extra: dict[str, object] = field(default_factory=dict)
 
 
@@ -58,6 +67,22 @@ SCENARIOS: dict[str, Scenario] = {
         name="hover",
         description="MCR released level, holds hover at 10 m",
         default_duration_s=15.0,
+    ),
+    "ground-idle": Scenario(
+        name="ground-idle",
+        description="MCR disarmed on the ground, for a ground station (use --realtime)",
+        default_duration_s=0.0, down_m=0.0, hold_s=0.0, ground=True, kind="ground",
+    ),
+    "takeoff-land": Scenario(
+        name="takeoff-land",
+        description="MCR on the ground: arm, take off to 2 m, move 1 m north, land",
+        default_duration_s=30.0, down_m=0.0, hold_s=0.0, ground=True, kind="ground",
+        script=(
+            (2.0, "ARM", 0.0, 0.0, 0.0, 0.0),
+            (3.0, "TAKEOFF", 2.0, 0.0, 0.0, 0.0),
+            (12.0, "SET_POSITION", 1.0, 0.0, -2.0, 0.0),
+            (20.0, "LAND", 0.0, 0.0, 0.0, 0.0),
+        ),
     ),
     "hover-recovery-ideal": Scenario(
         name="hover-recovery-ideal",
