@@ -181,7 +181,7 @@ class UdpLink:
                 targets.append(addr)
         for addr in targets:
             try:
-                sock.sendto(data, addr)  # type: ignore[arg-type]
+                sock.sendto(data, addr)  # type: ignore[call-overload]
                 self.tx_packets += 1
             except OSError:
                 self.tx_dropped += 1

@@ -106,6 +106,8 @@ class MavlinkService:
         self.view = VehicleView()
         self.counters = LinkCounters()
         self.telemetry = TelemetryBuilder(self.view, MAV_TYPES[mav_type], self.counters, uid=uid)
+        if "LOOP_RATE_HZ" in params:
+            self.telemetry.loop_rate_hz = float(params["LOOP_RATE_HZ"])
         self.param_proto = ParamProtocol(params)
         self.failsafe = LinkLossFailsafe(float(params["COM_DL_LOSS_T"]),
                                          int(params["NAV_DLL_ACT"]))
@@ -385,6 +387,15 @@ class MavlinkService:
             return True
         if mid == _MSG_SETUP_SIGNING:
             return self._setup_signing(link, msg)
+        if mid == M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST:
+            # No mission storage: an empty list, so ground stations that download the mission
+            # on connect (QGroundControl, MAVProxy's wp module) finish instead of timing out.
+            if not self._for_us(msg.target_system, msg.target_component):
+                self.rx.not_for_us += 1
+                return False
+            self._send(i, M.MAVLink_mission_count_message(frame.sysid, frame.compid, 0,
+                                                          msg.mission_type))
+            return True
         return True  # a valid message we have no use for (e.g. RADIO_STATUS, GCS telemetry)
 
     def _setup_signing(self, link: UdpLink | SerialLink,

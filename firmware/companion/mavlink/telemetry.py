@@ -31,6 +31,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -49,7 +50,7 @@ from .vehicle_view import (
 )
 
 M = mavlink
-Msg = mavlink.MAVLink_message
+Msg: TypeAlias = mavlink.MAVLink_message
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -132,7 +133,7 @@ class TelemetryBuilder:
     boot_ns: int | None = None
     failsafe_active: bool = False
     uid: int = 0
-    _timing_names: list[str] = field(default_factory=list)
+    loop_rate_hz: float = 500.0
 
     def time_boot_ms(self, now_ns: int) -> int:
         if self.boot_ns is None:
@@ -196,15 +197,15 @@ class TelemetryBuilder:
                 enabled |= CONTROL_BITS
             if v.loop_alive(now_ns):
                 healthy |= CONTROL_BITS
-        load = int(min(1000, max(0, _finite(v.timing.get("load"), 0.0) * 1000)))
+        load = int(min(1000, max(0, _finite(self.loop_load(), 0.0) * 1000)))
         bat = v.battery()
         volt_mv = UINT16_MAX
         cur_ca = -1
         remaining = -1
         if bat is not None:
             volt_mv = int(_finite(bat.get("voltage_v"), UINT16_MAX / 1000) * 1000) & 0xFFFF
-            c = bat.get("current_a")
-            cur_ca = int(_finite(c, -0.01) * 100) if c is not None else -1
+            cur = bat.get("current_a")
+            cur_ca = int(_finite(cur, -0.01) * 100) if cur is not None else -1
             r = _finite(bat.get("remaining_frac"), -0.01)
             remaining = int(r * 100) if r >= 0 else -1
             present |= M.MAV_SYS_STATUS_SENSOR_BATTERY
@@ -335,14 +336,27 @@ class TelemetryBuilder:
         )
 
     def timing_values(self, now_ns: int) -> list[Msg]:
-        """The loop's timing statistics, one NAMED_VALUE_FLOAT per TIMING record field."""
-        out = []
+        """The loop's timing statistics (TIMING record), as NAMED_VALUE_FLOATs (us, counts)."""
+        t = self.view.timing
+        if not t:
+            return []
         ms = self.time_boot_ms(now_ns)
-        for name, value in self.view.timing.items():
-            if isinstance(value, (int, float)):
-                out.append(M.MAVLink_named_value_float_message(
-                    ms, _short_name(name).encode(), float(value)))
+        out = []
+        for field_name, (name, scale) in TIMING_VALUES.items():
+            v = t.get(field_name)
+            if isinstance(v, (int, float)):
+                out.append(M.MAVLink_named_value_float_message(ms, name.encode(), v * scale))
+        p99 = coarse_percentile_us(t, "lat_c", 0.99)
+        if p99 is not None:
+            out.append(M.MAVLink_named_value_float_message(ms, b"LP_LAT_P99", p99))
         return out
+
+    def loop_load(self) -> float:
+        """Mean tick execution time / period (0..1), NaN without a TIMING record."""
+        mean = self.view.timing.get("exec_mean_ns")
+        if not isinstance(mean, (int, float)) or self.loop_rate_hz <= 0:
+            return math.nan
+        return float(mean) * 1e-9 * self.loop_rate_hz
 
     def build(self, msgid: int, now_ns: int) -> list[Msg]:
         """The message(s) of ``msgid`` now; empty when there is no data for it yet."""
@@ -370,10 +384,35 @@ class TelemetryBuilder:
         return msgid in DEFAULT_RATES_HZ or msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 
 
-def _short_name(field_name: str) -> str:
-    """A TIMING field name in NAMED_VALUE_FLOAT's 10 characters, prefixed ``L_``."""
-    compact = field_name.replace("_ns", "").replace("_us", "").replace("_", "")
-    return ("L_" + compact)[:10]
+TIMING_VALUES: dict[str, tuple[str, float]] = {
+    # TIMING record field -> (NAMED_VALUE_FLOAT name, scale); cumulative since loop start
+    "ticks": ("LP_TICKS", 1.0),
+    "overruns": ("LP_OVERRUN", 1.0),
+    "missed_deadlines": ("LP_MISSED", 1.0),
+    "lat_max_ns": ("LP_LAT_MAX", 1e-3),  # us
+    "exec_max_ns": ("LP_EXE_MAX", 1e-3),  # us
+    "exec_mean_ns": ("LP_EXE_AVG", 1e-3),  # us
+    "rt_flags": ("LP_RTFLAGS", 1.0),
+}
+"""Names (at most 10 characters) of the loop timing statistics sent at 1 Hz."""
+
+
+def coarse_percentile_us(timing: dict[str, float], prefix: str, q: float) -> float | None:
+    """Upper edge (us) of the coarse histogram bin holding quantile ``q`` (None: no data)."""
+    from firmware.rt.timing_stats import COARSE_EDGES_US
+
+    counts = [timing.get(f"{prefix}{i}") for i in range(len(COARSE_EDGES_US) + 1)]
+    if any(not isinstance(c, (int, float)) for c in counts):
+        return None
+    total = sum(counts)  # type: ignore[arg-type]
+    if total <= 0:
+        return None
+    acc = 0.0
+    for i, c in enumerate(counts):
+        acc += c  # type: ignore[operator]
+        if acc >= q * total:
+            return float(COARSE_EDGES_US[i]) if i < len(COARSE_EDGES_US) else math.inf
+    return math.inf
 
 
 @dataclass(slots=True)

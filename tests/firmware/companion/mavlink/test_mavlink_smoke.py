@@ -45,3 +45,26 @@ def test_statustext_long_texts_are_chunked(rig):
     msgs = [m for m in rig.run(20 * MS) if m.get_type() == "STATUSTEXT"]
     assert [m.chunk_seq for m in msgs] == [0, 1, 2]
     assert len({m.id for m in msgs}) == 1 and msgs[0].id != 0
+
+
+def test_loop_timing_statistics_and_load(rig):
+    from firmware.bridge.records import SPECS, Kind
+
+    fields = SPECS[Kind.TIMING].fields
+    vals = {f: 0 for f in fields}
+    vals.update(ticks=5000, overruns=2, missed_deadlines=1, lat_max_ns=250_000,
+                exec_max_ns=400_000, exec_mean_ns=200_000, lat_c2=900, lat_c3=85, lat_c4=15)
+    rig.service.on_record(Kind.TIMING, rig.now, tuple(vals[f] for f in fields))
+    msgs = rig.run(1100 * MS)
+    nv = {m.name: m.value for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"}
+    assert nv["LP_TICKS"] == 5000 and nv["LP_OVERRUN"] == 2 and nv["LP_MISSED"] == 1
+    assert abs(nv["LP_LAT_MAX"] - 250.0) < 1e-3 and abs(nv["LP_EXE_AVG"] - 200.0) < 1e-3
+    assert nv["LP_LAT_P99"] == 200.0  # 98.5 % below 100 us: the p99 is in the 100..200 bin
+    st = [m for m in msgs if m.get_type() == "SYS_STATUS"][-1]
+    assert st.load == 100  # 200 us of a 2 ms period = 10.0 %
+
+
+def test_mission_list_is_empty(rig):
+    msgs = rig.exchange(M.MAVLink_mission_request_list_message(1, 1, 0))
+    mc = [m for m in msgs if m.get_type() == "MISSION_COUNT"]
+    assert len(mc) == 1 and mc[0].count == 0
