@@ -232,6 +232,35 @@ class Flight:
         )
         sys.stderr.flush()
 
+    def _ground_summary(self, duration_s: float, rtf: float | None) -> dict[str, Any]:
+        gs = self.ground
+        assert gs is not None
+        scripted = bool(self.scenario.script)
+        passed = (
+            scripted
+            and duration_s >= 25.0
+            and gs.takeoff_err <= 0.1
+            and gs.position_err <= 0.1
+            and gs.touchdown_s is not None
+            and gs.bounce <= 0.01
+            and gs.min_alt >= -1e-9
+            and gs.mode == "armed"
+        )
+        return {
+            "scenario": self.scenario.name,
+            "passed": bool(passed),
+            "duration_s": duration_s,
+            "seed": self.seed,
+            "max_altitude_m": round(gs.max_alt, 4),
+            "takeoff_altitude_error_m": round(gs.takeoff_err, 4),
+            "position_error_m": round(gs.position_err, 4),
+            "touchdown_s": None if gs.touchdown_s is None else round(gs.touchdown_s, 3),
+            "bounce_m": round(gs.bounce, 5),
+            "below_ground_m": round(max(0.0, -gs.min_alt), 6),
+            "final_mode": gs.mode,
+            "real_time_factor": rtf,
+        }
+
     def summary(self, duration_s: float, wall_s: float) -> dict[str, Any]:
         sc = self.scenario
         rtf = round((duration_s + sc.hold_s) / wall_s, 2) if wall_s > 0 else None
@@ -281,39 +310,6 @@ class GroundStats:
     touchdown_s: float | None = None
     bounce: float = 0.0
     mode: str = "disarmed"
-
-
-def _ground_summary(flight: Flight, duration_s: float, rtf: float | None) -> dict[str, Any]:
-    gs = flight.ground
-    assert gs is not None
-    scripted = bool(flight.scenario.script)
-    passed = (
-        scripted
-        and duration_s >= 25.0
-        and gs.takeoff_err <= 0.1
-        and gs.position_err <= 0.1
-        and gs.touchdown_s is not None
-        and gs.bounce <= 0.01
-        and gs.min_alt >= -1e-9
-        and gs.mode == "armed"
-    )
-    return {
-        "scenario": flight.scenario.name,
-        "passed": bool(passed),
-        "duration_s": duration_s,
-        "seed": flight.seed,
-        "max_altitude_m": round(gs.max_alt, 4),
-        "takeoff_altitude_error_m": round(gs.takeoff_err, 4),
-        "position_error_m": round(gs.position_err, 4),
-        "touchdown_s": None if gs.touchdown_s is None else round(gs.touchdown_s, 3),
-        "bounce_m": round(gs.bounce, 5),
-        "below_ground_m": round(max(0.0, -gs.min_alt), 6),
-        "final_mode": gs.mode,
-        "real_time_factor": rtf,
-    }
-
-
-Flight._ground_summary = lambda self, d, r: _ground_summary(self, d, r)  # type: ignore[attr-defined]
 
 
 def run_scenario(
