@@ -52,6 +52,9 @@ SIL_LOG_DIR = "logs"
 
 SECRET_PATTERN = re.compile(r"KEY|SECRET|PASS|TOKEN|SIGN", re.IGNORECASE)
 
+CHUNK_LIMIT_BYTES = 1 << 20
+"""A chunk is also ended when it reaches this size (uncompressed), whatever the interval."""
+
 FILE_RE = re.compile(r"^(?P<boot>\d{8}T\d{6}Z)_(?P<seq>\d{3,})\.mcap$")
 
 
@@ -207,7 +210,7 @@ class McapLogger:
     def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
         self._now = timestamp_ns
         handler = self._handlers.get(kind)
-        if handler is None:
+        if handler is None or self.status.state == LogState.CLOSED:
             return
         try:
             handler(timestamp_ns, values)
@@ -220,8 +223,12 @@ class McapLogger:
     def poll(self, now_ns: int) -> None:
         if self._writer is None:
             return
-        interval = self._flush_ns if self.status.state == LogState.OK else self._retry_ns
-        if now_ns - self._last_flush >= interval:
+        state = self.status.state
+        if state == LogState.CLOSED:
+            return
+        interval = self._flush_ns if state == LogState.OK else self._retry_ns
+        if now_ns - self._last_flush >= interval or (
+                state == LogState.OK and self._writer.chunk_bytes >= CHUNK_LIMIT_BYTES):
             self._last_flush = now_ns
             self._flush(now_ns)
 
