@@ -31,3 +31,8 @@ clean:
 .PHONY: check-armhf
 check-armhf:
 	bash deploy/check-armhf.sh
+
+# Flight-log cost (issue 7): logger CPU share of one core and MB per minute at 500 Hz.
+.PHONY: bench-log
+bench-log: $(STAMP)
+	$(BIN)/mcr bench log --duration 60 --json
