@@ -32,6 +32,7 @@ deflection gives a positive roll moment ``tau_x = -l_r F_y``.
 from __future__ import annotations
 
 import math
+from math import atan2, sin, sqrt
 
 from firmware.airframe import Vehicle
 
@@ -42,7 +43,7 @@ class McrDynamics:
     __slots__ = (
         "m", "ixx", "iyy", "izz", "kt", "kq", "ir", "tau_m", "s1", "s2", "rho", "g",
         "area", "half_rho", "fin_s", "fin_a", "fin_stall", "fin_cd0", "fin_k", "lr",
-        "cda_xy", "cda_z", "wmax",
+        "cda_xy", "cda_z", "wmax", "inv_2rho_a",
         "pn", "pe", "pd", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "p", "q", "r", "w1", "w2",
         "w1_cmd", "w2_cmd", "d_roll", "d_pitch", "t_s",
         "sf_x", "sf_y", "sf_z", "ground_enabled", "ground_d", "on_ground",
@@ -65,6 +66,7 @@ class McrDynamics:
         self.rho = env.air_density_kg_m3
         self.g = env.gravity_m_s2
         self.area = ro.disc_area_m2
+        self.inv_2rho_a = 1.0 / (2.0 * self.rho * self.area)
         self.half_rho = 0.5 * self.rho
         self.fin_s = fi.area_m2
         self.fin_a = fi.lift_slope_per_rad
@@ -100,26 +102,23 @@ class McrDynamics:
         v2 = ux * ux + uz * uz
         if v2 < 1e-9:
             return 0.0, 0.0
-        alpha = deflection + math.atan2(ux, uz)
+        alpha = deflection + atan2(ux, uz)
         # a flat plate is symmetric: fold reverse flow back into [-pi/2, pi/2]
         if alpha > 1.5707963267948966:
-            alpha -= math.pi
+            alpha -= 3.141592653589793
         elif alpha < -1.5707963267948966:
-            alpha += math.pi
+            alpha += 3.141592653589793
         st = self.fin_stall
-        if alpha > st:
-            cl = self.fin_a * st
-            cd = self.fin_cd0 + cl * cl * self.fin_k + 1.2 * math.sin(alpha) ** 2
-        elif alpha < -st:
-            cl = -self.fin_a * st
-            cd = self.fin_cd0 + cl * cl * self.fin_k + 1.2 * math.sin(alpha) ** 2
-        else:
+        if -st <= alpha <= st:
             cl = self.fin_a * alpha
             cd = self.fin_cd0 + cl * cl * self.fin_k
-        v = math.sqrt(v2)
-        qs_v = self.half_rho * v2 * self.fin_s / v
-        # lift perpendicular to the flow (uz, -ux)/v, drag along it (ux, uz)/v
-        return qs_v * (cl * uz + cd * ux), qs_v * (-cl * ux + cd * uz)
+        else:
+            cl = self.fin_a * (st if alpha > 0.0 else -st)
+            sa = sin(alpha)
+            cd = self.fin_cd0 + cl * cl * self.fin_k + 1.2 * sa * sa
+        qs_v = self.half_rho * self.fin_s * sqrt(v2)  # 1/2 rho V^2 S / V
+        # lift perpendicular to the flow (uz, -ux)/V, drag along it (ux, uz)/V
+        return qs_v * (cl * uz + cd * ux), qs_v * (cd * uz - cl * ux)
 
     def _deriv(
         self, vn: float, ve: float, vd: float, qw: float, qx: float, qy: float, qz: float,
@@ -142,16 +141,14 @@ class McrDynamics:
         wb = r13 * vn + r23 * ve + r33 * vd
         w1s, w2s = w1 * w1, w2 * w2
         tc = self.kt * (w1s + w2s)
-        vh = math.sqrt(tc / (2.0 * self.rho * self.area)) if tc > 0.0 else 0.0  # eq. 8
+        vh = sqrt(tc * self.inv_2rho_a) if tc > 0.0 else 0.0  # eq. 8
         lr = self.lr
         # relative air at the fins (r_fin = (0, 0, lr) FRD): wash +z_B minus fin velocity
-        ax_ = -(ub + q * lr)
-        ay_ = -(vb - p * lr)
         az_ = vh - wb
-        fpx, fpz = self._fin(ax_, az_, self.d_pitch)
-        fry, frz = self._fin(ay_, az_, -self.d_roll)
+        fpx, fpz = self._fin(-(ub + q * lr), az_, self.d_pitch)
+        fry, frz = self._fin(-(vb - p * lr), az_, -self.d_roll)
         # fuselage drag
-        vmag = math.sqrt(ub * ub + vb * vb + wb * wb)
+        vmag = sqrt(ub * ub + vb * vb + wb * wb)
         kd = self.half_rho * vmag
         fx = fpx - kd * self.cda_xy * ub
         fy = fry - kd * self.cda_xy * vb

@@ -29,9 +29,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ScenarioError("--duration must be > 0")
     best = None
     for _ in range(max(1, args.repeat)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         summary, flight = run_scenario(args.scenario, args.duration, seed=args.seed)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         simulated = args.duration + flight.scenario.hold_s
         rtf = simulated / wall
         if best is None or rtf > best["real_time_factor"]:
@@ -40,6 +40,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "simulated_s": simulated,
                 "wall_s": round(wall, 4),
                 "real_time_factor": round(rtf, 2),
+                # simulated seconds per CPU second of this process: the figure when other
+                # processes share the cores (wall time then includes their share)
+                "cpu_real_time_factor": round(simulated / cpu, 2),
                 "physics_hz": flight.backend.options.physics_hz,
                 "loop_hz": flight.loop.rate_hz,
                 "passed": summary["passed"],
