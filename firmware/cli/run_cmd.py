@@ -6,7 +6,8 @@
 * ``mcr run --board FILE.toml``: both, without systemd (the RT process as a child).
 
 Real-time settings come from the command line, else from the board file's optional ``[rt]``
-table (``priority``, ``cpu``, ``rate_hz``), else the defaults. Every configuration error
+table (``priority``, ``cpu``, ``rate_hz``; the rate also from ``[board] loop_rate_hz``), else
+the defaults. Every configuration error
 (unreadable board file, CPU not available, priority out of range) is one line and exit 2,
 before any output is driven.
 """
@@ -48,6 +49,11 @@ def read_board_rt(path: str | None) -> dict[str, Any]:
     for key in rt:
         if isinstance(rt[key], bool) or not isinstance(rt[key], int):
             raise ConfigError(f"board file {path}: [rt] {key} must be an integer")
+    head = data.get("board")
+    if "rate_hz" not in rt and isinstance(head, dict):
+        rate = head.get("loop_rate_hz")
+        if isinstance(rate, int) and not isinstance(rate, bool):
+            rt = {**rt, "rate_hz": rate}  # the board's loop rate unless [rt] overrides it
     return rt
 
 
@@ -86,6 +92,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("companion", help="the companion process (mcr-companion.service)")
     companion.add_arguments(p)
     p.set_defaults(func=companion.main)
+
+    p = sub.add_parser("systemd-devices",
+                       help="DeviceAllow drop-ins for the units, from the board file")
+    p.add_argument("--board", required=True, help="board file (TOML)")
+    p.add_argument("--unit-dir", default=None,
+                   help="write <unit>.d/50-devices.conf here (default: print them)")
+    p.set_defaults(func=cmd_systemd_devices)
 
     p = sub.add_parser("run", help="RT process and companion together, without systemd")
     _add_rt_arguments(p)
@@ -154,3 +167,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     return run_pair(rt_args, args.shm_name, args.shm_dir,
                     services=companion.services_from_args(args),
                     safe_action=companion.SafeAction(args.board), stall_ms=args.stall_ms)
+
+
+def cmd_systemd_devices(args: argparse.Namespace) -> int:
+    from firmware.rt import units
+
+    if args.unit_dir is None:
+        print(units.flight_dropin(args.board), end="")
+        print(units.companion_dropin(args.board), end="")
+        return 0
+    for path in units.write_dropins(args.board, args.unit_dir):
+        print(path)
+    return 0
