@@ -39,6 +39,11 @@ Measurements (each a scalar sequential update, unit-vector H)
   covariance instead of turning it into a heading error. Only the one scalar (no vector
   field fusion), gated, so a disturbed magnetometer moves the tilt only as far as its
   heading-plane component is consistent with the covariance.
+* Inclination (EKF_MAG_INCL = 1): the field's dip angle against the one learned at alignment
+  (no world magnetic model needed). With the heading it amounts to fusing the field direction
+  (PX4 EKF2 and ArduPilot EKF3 fuse the 3-axis field in flight too); it constrains the tilt
+  about the horizontal axis across the field, which gravity alone gets wrong by the
+  accelerometer bias (5 mg = 0.3 deg). Disturbed fields are gated on both scalars.
 
 The gyro is integrated every IMU sample (first-order quaternion step with renormalisation,
 exact to second order in the angle); the covariance prediction and the fusions run once per
@@ -77,6 +82,7 @@ class AttitudeMekf:
         mag_noise: float = 0.01,
         mag_gate_sd: float = 4.0,
         declination_rad: float = 0.0,
+        fuse_inclination: bool = True,
     ) -> None:
         self.sg2 = gyro_noise * gyro_noise
         self.sb2 = gyro_bias_walk * gyro_bias_walk
@@ -99,6 +105,7 @@ class AttitudeMekf:
         self.cum_vn = self.cum_ve = self.cum_vd = 0.0
         self.cum_t = 0.0
         self.cum_gx = self.cum_gy = self.cum_gz = 0.0
+        self.track_gyro = True
         # NED kinematic acceleration of the last sample, m/s^2.
         self.an = self.ae = self.ad = 0.0
         self._last_vn = self._last_ve = self._last_vd = 0.0
@@ -107,6 +114,10 @@ class AttitudeMekf:
         self._dx = self._dy = self._dz = 0.0  # last applied correction, rad (NED)
         self.initialised = False
         self.heading_aligned = False
+        self.fuse_inclination = fuse_inclination
+        self.heading_coupling = 1.0
+        self.incl_ref = 0.0  # field inclination (rad, down positive), learned at alignment
+        self.inclination_ratio = 0.0
         # Last innovations and their test ratios (innovation^2 / (gate^2 S)), for health.
         self.gravity_ratio = 0.0
         self.heading_ratio = 0.0
@@ -137,7 +148,8 @@ class AttitudeMekf:
         pitch = math.atan2(ax, math.sqrt(ay * ay + az * az))
         yaw = 0.0
         if mag is not None:
-            yaw = self.decl - self._level_heading(roll, pitch, mag)
+            heading, self.incl_ref = self._level_field(roll, pitch, mag)
+            yaw = self.decl - heading
         cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
         cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
         cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
@@ -156,8 +168,11 @@ class AttitudeMekf:
         self.initialised = True
 
     @staticmethod
-    def _level_heading(roll: float, pitch: float, mag: tuple[float, float, float]) -> float:
-        """Heading (rad) of the field in the level frame: R_y(pitch) R_x(roll) m."""
+    def _level_field(
+        roll: float, pitch: float, mag: tuple[float, float, float]
+    ) -> tuple[float, float]:
+        """Heading and inclination (rad) of the field in the level frame R_y(pitch) R_x(roll) m.
+        """
         mx, my, mz = mag
         cr, sr = math.cos(roll), math.sin(roll)
         cp, sp = math.cos(pitch), math.sin(pitch)
@@ -166,20 +181,27 @@ class AttitudeMekf:
         z1 = sr * my + cr * mz
         # R_y(pitch) (.)
         x2 = cp * mx + sp * z1
-        return math.atan2(y1, x2)
+        z2 = -sp * mx + cp * z1
+        return math.atan2(y1, x2), math.atan2(z2, math.sqrt(x2 * x2 + y1 * y1))
 
     # ----------------------------------------------------------------- per IMU sample
     def propagate(
         self, gx: float, gy: float, gz: float, fx: float, fy: float, fz: float, dt: float
     ) -> None:
-        """Integrate one IMU sample (rad/s, m/s^2, body FRD) over dt seconds."""
+        """Integrate one IMU sample (rad/s, m/s^2, body FRD) over dt seconds.
+
+        The rotation over the interval uses the mean of this and the previous rate sample
+        (trapezoidal rule): a sampled rate integrated with the newest sample alone lags the
+        attitude by dt/2 times the rate (0.09 deg at 1.5 rad/s, 500 Hz), an error that
+        correlates with the manoeuvre and leaks into the bias estimate.
+        """
         wx = gx - self.bx
         wy = gy - self.by
         wz = gz - self.bz
+        h = 0.25 * dt
+        hx, hy, hz = (wx + self.wx) * h, (wy + self.wy) * h, (wz + self.wz) * h
         self.wx, self.wy, self.wz = wx, wy, wz
         w, x, y, z = self.qw, self.qx, self.qy, self.qz
-        h = 0.5 * dt
-        hx, hy, hz = wx * h, wy * h, wz * h
         nw = w - x * hx - y * hy - z * hz
         nx = x + w * hx + y * hz - z * hy
         ny = y - x * hz + w * hy + z * hx
@@ -199,9 +221,10 @@ class AttitudeMekf:
         self.cum_ve += ae * dt
         self.cum_vd += ad * dt
         self.cum_t += dt
-        self.cum_gx += gx * dt
-        self.cum_gy += gy * dt
-        self.cum_gz += gz * dt
+        if self.track_gyro:  # raw-gyro integral for the stillness detector (disarmed only)
+            self.cum_gx += gx * dt
+            self.cum_gy += gy * dt
+            self.cum_gz += gz * dt
 
     # ----------------------------------------------------------------- per filter cycle
     def rotation(self) -> tuple[float, ...]:
@@ -274,12 +297,17 @@ class AttitudeMekf:
         self.C[8] = c8 + qb
 
     def _scalar_update(self, k: int, innov: float, r: float, gate2: float) -> float:
-        """Fuse a measurement of error component ``dth_k`` (k in 0..2): H = unit vector."""
-        if k == 0:
-            return self._update(1.0, 0.0, 0.0, innov, r, gate2)
-        if k == 1:
-            return self._update(0.0, 1.0, 0.0, innov, r, gate2)
-        return self._update(0.0, 0.0, 1.0, innov, r, gate2)
+        """Fuse a measurement of error component ``dth_k`` (k in 0..2): H = unit vector, so
+        ``P H^T`` is a column of P (no products)."""
+        A, B = self.A, self.B
+        S = A[4 * k] + r
+        ratio = innov * innov / (gate2 * S)
+        if ratio > 1.0:
+            self._dx = self._dy = self._dz = 0.0
+            return ratio
+        j = 3 * k
+        self._apply(A[k], A[3 + k], A[6 + k], B[j], B[j + 1], B[j + 2], S, innov)
+        return ratio
 
     def _update(
         self, h0: float, h1: float, h2: float, innov: float, r: float, gate2: float
@@ -287,10 +315,8 @@ class AttitudeMekf:
         """Fuse a scalar measurement with H = [h0, h1, h2, 0, 0, 0] (NED rotation error).
 
         Returns the test ratio innov^2 / (gate2 S); nothing changes when it exceeds 1.
-        The error is applied to q and b at once (reset), so a following update starts from
-        a zero error state as the sequential form requires.
         """
-        A, B, C = self.A, self.B, self.C
+        A, B = self.A, self.B
         # u = A h (attitude part of P H^T), v = B^T h (bias part)
         u0 = A[0] * h0 + A[1] * h1 + A[2] * h2
         u1 = A[3] * h0 + A[4] * h1 + A[5] * h2
@@ -303,6 +329,19 @@ class AttitudeMekf:
         if ratio > 1.0:
             self._dx = self._dy = self._dz = 0.0
             return ratio
+        self._apply(u0, u1, u2, v0, v1, v2, S, innov)
+        return ratio
+
+    def _apply(
+        self, u0: float, u1: float, u2: float, v0: float, v1: float, v2: float, S: float,
+        innov: float,
+    ) -> None:
+        """Kalman update with ``P H^T = [u; v]`` and innovation variance S, then the reset.
+
+        The error is applied to q and b at once, so a following update starts from a zero
+        error state as the sequential form requires.
+        """
+        A, B, C = self.A, self.B, self.C
         s = 1.0 / S
         # Covariance: P -= (P H^T)(P H^T)^T / S (symmetric rank-1 downdate)
         su0, su1, su2 = u0 * s, u1 * s, u2 * s
@@ -344,7 +383,6 @@ class AttitudeMekf:
         self.bx += g * v0
         self.by += g * v1
         self.bz += g * v2
-        return ratio
 
     def fuse_gravity(self) -> bool:
         """Fuse the mean specific force of the cycle as a gravity direction. True if fused."""
@@ -403,18 +441,29 @@ class AttitudeMekf:
         if not self.heading_aligned:
             # First field after a start without one: rotate about NED z, no update.
             self._yaw_reset(innov)
+            self.incl_ref = math.atan2(md, math.sqrt(h2))
             self.heading_aligned = True
             return True
         r = self.mag_noise * self.mag_noise / h2
         # H of the tilt-compensated heading: a tilt error rotates the field's vertical part
         # into the horizontal plane, d(heading)/d(dth) = [m_d m_n, m_d m_e, -h^2] / h^2.
-        k = md / h2
+        k = md / h2 * self.heading_coupling
         ratio = self._update(-k * mn, -k * me, 1.0, innov, r, self.mag_gate2)
         self.heading_ratio = ratio
         if ratio > 1.0:
             self.heading_rejected += 1
             return False
         self.heading_fused += 1
+        if self.fuse_inclination:
+            # Inclination: rotating by dth about the horizontal axis across the field
+            # (-sin psi, cos psi, 0) tilts the field by that angle, so
+            # incl_est = incl + (-sin psi dth_x + cos psi dth_y), H = [sin psi, -cos psi, 0];
+            # the heading update just applied (dx, dy) moved the estimate by its share.
+            h = math.sqrt(h2)
+            c, sn = mn / h, me / h
+            innov2 = self.incl_ref - math.atan2(md, h) + (-sn * self._dx + c * self._dy)
+            r2 = self.mag_noise * self.mag_noise / (h2 + md * md)
+            self.inclination_ratio = self._update(sn, -c, 0.0, innov2, r2, self.mag_gate2)
         return True
 
     def _yaw_reset(self, dpsi: float) -> None:

@@ -2,8 +2,9 @@
 boot calibration, input checks and health, behind one facade.
 
 Call pattern (firmware/loop.py): ``update_imu`` for every IMU sample, ``update_mag`` /
-``update_baro`` / ``update_position`` / ``update_battery`` whenever a sample arrives (they only validate, calibrate
-and queue; fusion happens on IMU ticks), and ``output(state)`` to fill the preallocated
+``update_baro`` / ``update_position`` / ``update_battery`` whenever a sample arrives (they
+only validate, calibrate and queue; fusion happens on IMU ticks), and ``output(state)`` to
+fill the preallocated
 :class:`firmware.state.EstimatorState`.
 
 Scheduling. The gyro is integrated on every IMU sample; the filter cycle (covariance
@@ -113,9 +114,6 @@ class Estimator:
         self.boot_cal = int(p("CAL_GYRO_BOOT")) != 0
         self.baro_p0 = p("BARO_P0")
         self.pos_noise_min = p("POS_NOISE_MIN")
-        last = self.div - 1
-        self._ph_mag, self._ph_vert = min(1, last), min(2, last)
-        self._ph_hor, self._ph_health = min(3, last), min(4, last)
         self._p = p
 
     def reset(self) -> None:
@@ -124,6 +122,7 @@ class Estimator:
         self.att = AttitudeMekf(
             p("EKF_GYR_NOISE"), p("EKF_GYR_BWALK"), p("EKF_ACC_NOISE"), p("EKF_ACC_ADAPT"),
             p("EKF_ACC_GATE"), p("EKF_MAG_NOISE"), p("EKF_MAG_GATE"), p("EKF_MAG_DECL"),
+            int(p("EKF_MAG_INCL")) != 0,
         )
         self.att.acc_gate = p("EKF_ACC_GATE") * self.g
         self.vert = VerticalKf(
@@ -174,10 +173,40 @@ class Estimator:
         self._s_mark = [0.0] * 6
         self._health_t = 0.0
         self._flags = _F_NOT_INIT
+        self._build_schedule()
+
+    def _build_schedule(self) -> None:
+        """One callable per IMU tick of the filter cycle (see the module docstring)."""
+        stages = [self._cycle_start, self._mag_step, self._vertical_step,
+                  self._horizontal_step, self._health_step]
+        div = self.div
+        fns: list[Any] = [None] * div
+        if div >= len(stages):
+            fns[: len(stages)] = stages
+        else:
+            fns[: div - 1] = stages[: div - 1]
+            rest = stages[div - 1:]
+
+            def last_tick() -> None:
+                for st in rest:
+                    st()
+
+            fns[div - 1] = last_tick
+        self._phase_fn = tuple(fns)
+
+    def _cycle_start(self) -> None:
+        att = self.att
+        att.predict_covariance()
+        att.fuse_gravity()
+        if not self.armed:
+            self._stillness()
 
     def set_armed(self, armed: bool) -> None:
         """The loop tells the estimator when motors are armed (stillness checks stop)."""
         self.armed = armed
+        self.att.track_gyro = not armed
+        if armed:
+            self.still.moving = False
 
     # ----------------------------------------------------------------- samples
     def update_imu(self, s: ImuSample) -> bool:
@@ -197,12 +226,8 @@ class Estimator:
             self.rejected.imu_time += 1
             self._imu_rejected_cycle = True
             return False
-        self._last_imu_ns = t
-        self._t_ns = t
-        o = self.gyr_off
-        gx -= o[0]
-        gy -= o[1]
-        gz -= o[2]
+        self._last_imu_ns = self._t_ns = t
+        # The gyro offset CAL_GYRO_* is the MEKF's initial bias (subtracted in propagate).
         o, k = self.acc_off, self.acc_scl
         ax = (ax - o[0]) * k[0]
         ay = (ay - o[1]) * k[1]
@@ -222,22 +247,13 @@ class Estimator:
             self._init_accumulate(ax, ay, az, dt)
             return True
         att.propagate(gx, gy, gz, ax, ay, az, dt)
-        c = self._count + 1
-        self._count = c
-        phase = c % self.div
-        if phase == 0:
-            att.predict_covariance()
-            att.fuse_gravity()
-            if not self.armed:
-                self._stillness()
-        if phase == self._ph_mag:
-            self._mag_step()
-        if phase == self._ph_vert:
-            self._vertical_step()
-        if phase == self._ph_hor:
-            self._horizontal_step()
-        if phase == self._ph_health:
-            self._health_step()
+        phase = self._count + 1
+        if phase == self.div:
+            phase = 0
+        self._count = phase
+        f = self._phase_fn[phase]
+        if f is not None:
+            f()
         return True
 
     def update_mag(self, s: MagSample) -> bool:
@@ -322,7 +338,7 @@ class Estimator:
         if self._init_mag_n:
             m, k = self._init_mag, 1.0 / self._init_mag_n
             mag = (m[0] * k, m[1] * k, m[2] * k)
-        self.att.initialise(si[0] / n, si[1] / n, si[2] / n, mag, (0.0, 0.0, 0.0),
+        self.att.initialise(si[0] / n, si[1] / n, si[2] / n, mag, self.gyr_off,
                             self.bias_init_std)
         self._mag_pending = False
         a = self.att
@@ -490,12 +506,9 @@ class Estimator:
         return None
 
     def calibration_params(self) -> dict[str, float]:
-        """Boot gyro offset as parameter values (CAL_GYRO_*), in the parameter's convention
-        (offset subtracted from the raw gyro: configured offset + measured residual)."""
-        res = self.gyro_cal.params()
-        o = self.gyr_off
-        return {"CAL_GYRO_X": o[0] + res["CAL_GYRO_X"], "CAL_GYRO_Y": o[1] + res["CAL_GYRO_Y"],
-                "CAL_GYRO_Z": o[2] + res["CAL_GYRO_Z"]}
+        """Boot gyro offset as parameter values (CAL_GYRO_*: the raw-gyro mean while still,
+        the offset subtracted from the raw gyro)."""
+        return self.gyro_cal.params()
 
     @property
     def flags(self) -> EstimatorFlags:

@@ -9,13 +9,17 @@ Default noise figures and their sources:
   the rotor vibration. Tuned on the benchmark recordings (``mcr bench estimators``): 5e-3
   (PX4-like) lets manoeuvre accelerations and magnetometer noise into the attitude (aggressive:
   4.2 deg RMS), 5e-4 gives 1.1 deg; below that the bias tracking slows.
-* Gyro bias random walk: the datasheet gives none; 1e-4 rad/s^2/sqrt(Hz) covers the
-  temperature drift of a MEMS gyro warming up (a few dps over minutes); PX4 uses 1e-3.
+* Gyro bias random walk: the datasheet gives none. A first-order Gauss-Markov drift of std
+  sigma and correlation time tau changes at sigma sqrt(2 / tau) per sqrt(s); for the warm-up
+  drift of the MPU-9250 class (0.3 dps over ~300 s, its +-0.24 dps/K over a few K, the
+  figure sil/sensor_effects.py simulates) that is 4.3e-4 rad/s^2/sqrt(Hz): EKF_GYR_BWALK
+  = 4e-4 (PX4 EKF2_GYR_B_NOISE 1e-3).
 * Accelerometer as a gravity reference: the white noise (300 ug/sqrt(Hz)) is negligible
   against the vehicle's own accelerations; EKF_ACC_NOISE is the RMS non-gravitational
-  specific force the filter tolerates as noise (0.7 m/s^2, PX4 EKF2_GRAV_NOISE default 1.0
-  for a larger, faster vehicle; 0.35 was 0.1-0.2 deg worse on the manoeuvring recordings). Larger deviations are down-weighted (EKF_ACC_ADAPT) and
-  beyond EKF_ACC_GATE of 1 g ignored.
+  specific force the filter tolerates as noise (0.7 m/s^2; PX4 EKF2_GRAV_NOISE is 1.0 for
+  larger, faster vehicles; 0.35 was 0.1-0.2 deg worse on the manoeuvring recordings).
+  Larger deviations are down-weighted (EKF_ACC_ADAPT) and beyond EKF_ACC_GATE of 1 g
+  ignored.
 * Magnetometer: AK8963 datasheet 0.15 uT/LSB, noise ~0.4 uT = 0.004 G; EKF_MAG_NOISE adds
   calibration residual and motor-current disturbance (0.01 G).
 * Barometer: MS5611-01BA03 at OSR 4096, 0.012 mbar RMS = 1.2 Pa = 0.10 m; prop-wash and
@@ -40,7 +44,7 @@ def _i(name: str, default: int, lo: int, hi: int, unit: str, desc: str) -> Param
 PARAMS: tuple[ParamDef, ...] = (
     # --- attitude MEKF ---
     _f("EKF_GYR_NOISE", 5.0e-4, 1.0e-5, 1.0, "rad/s/rtHz", "gyro rate noise density"),
-    _f("EKF_GYR_BWALK", 1.0e-4, 1.0e-7, 1.0e-1, "rad/s2/rtHz", "gyro bias random walk"),
+    _f("EKF_GYR_BWALK", 4.0e-4, 1.0e-7, 1.0e-1, "rad/s2/rtHz", "gyro bias random walk"),
     _f("EKF_GYR_BINIT", 0.02, 1.0e-4, 0.5, "rad/s", "initial gyro bias std (no boot cal)"),
     _f("EKF_ACC_NOISE", 0.7, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
     _f("EKF_ACC_ADAPT", 4.0, 0.0, 100.0, "", "R inflation per (|f|-g)^2/noise^2"),
@@ -48,6 +52,7 @@ PARAMS: tuple[ParamDef, ...] = (
     _f("EKF_MAG_NOISE", 0.01, 1.0e-4, 1.0, "gauss", "magnetometer noise per axis"),
     _f("EKF_MAG_GATE", 4.0, 1.0, 20.0, "SD", "mag heading innovation gate"),
     _f("EKF_MAG_DECL", 0.0, -3.1416, 3.1416, "rad", "magnetic declination (east +)"),
+    _i("EKF_MAG_INCL", 1, 0, 1, "", "also fuse the field inclination (3-D field)"),
     _f("EKF_MAG_FIELD", 0.0, 0.0, 2.0, "gauss", "expected field strength (0: learn)"),
     _f("EKF_MAG_FTOL", 0.25, 0.01, 1.0, "", "mag rejected when |B| off by this frac"),
     _i("EKF_DIV", 5, 1, 50, "", "IMU samples per filter cycle (500/5 = 100 Hz)"),

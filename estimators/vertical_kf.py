@@ -85,25 +85,34 @@ class VerticalKf:
         a = a_down - x[2]
         x[0] += x[1] * T + 0.5 * a * T * T
         x[1] += a * T
-        # P <- Phi P Phi^T: row operations then the same column operations.
+        # P <- Phi P Phi^T + Q, Phi = [[1, T, -h, 0], [0, 1, -T, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+        # (h = T^2/2), unrolled on the upper triangle.
         P = self.P
         h = 0.5 * T * T
-        for j in range(4):
-            p0, p1, p2 = P[j], P[4 + j], P[8 + j]
-            P[j] = p0 + T * p1 - h * p2
-            P[4 + j] = p1 - T * p2
-        for i in range(0, 16, 4):
-            p0, p1, p2 = P[i], P[i + 1], P[i + 2]
-            P[i] = p0 + T * p1 - h * p2
-            P[i + 1] = p1 - T * p2
+        p00, p01, p02, p03 = P[0], P[1], P[2], P[3]
+        p11, p12, p13 = P[5], P[6], P[7]
+        p22, p23 = P[10], P[11]
+        # rows: r0 = p0 + T p1 - h p2, r1 = p1 - T p2
+        r00 = p00 + T * p01 - h * p02
+        r01 = p01 + T * p11 - h * p12
+        r02 = p02 + T * p12 - h * p22
+        r03 = p03 + T * p13 - h * p23
+        r11 = p11 - T * p12
+        r12 = p12 - T * p22
+        r13 = p13 - T * p23
+        r10 = p01 - T * p02
+        # columns with the same operation
         q = self.sa2
-        P[0] += q * T * T * T / 3.0
-        c = q * h
-        P[1] += c
-        P[4] += c
-        P[5] += q * T
-        P[10] += self.sab2 * T
-        P[15] += self.sbb2 * T
+        n00 = r00 + T * r01 - h * r02 + q * T * T * T / 3.0
+        n01 = r10 + T * r11 - h * r12 + q * h
+        n02 = r02
+        n11 = r11 - T * r12 + q * T
+        n12 = r12
+        n03, n13 = r03, r13
+        P[0], P[1], P[2], P[3] = n00, n01, n02, n03
+        P[4], P[5], P[6], P[7] = n01, n11, n12, n13
+        P[8], P[9], P[10], P[11] = n02, n12, p22 + self.sab2 * T, p23
+        P[12], P[13], P[14], P[15] = n03, n13, p23, P[15] + self.sbb2 * T
 
     def _update(self, h0: float, h3: float, innov: float, r: float, gate2: float) -> float:
         """Scalar update with H = [h0, 0, 0, h3]; Huber-clipped at the gate. Returns ratio."""
@@ -117,18 +126,26 @@ class VerticalKf:
         if ratio > 1.0:
             S = innov * innov / gate2  # noise inflated so that the sample sits on the gate
         s = 1.0 / S
-        u = (u0, u1, u2, u3)
-        for i in range(4):
-            ui = u[i] * s
-            row = 4 * i
-            for j in range(4):
-                P[row + j] -= ui * u[j]
-        g = innov * s
+        a0, a1, a2, a3 = u0 * s, u1 * s, u2 * s, u3 * s
+        n00 = P[0] - a0 * u0
+        n01 = P[1] - a0 * u1
+        n02 = P[2] - a0 * u2
+        n03 = P[3] - a0 * u3
+        n11 = P[5] - a1 * u1
+        n12 = P[6] - a1 * u2
+        n13 = P[7] - a1 * u3
+        n22 = P[10] - a2 * u2
+        n23 = P[11] - a2 * u3
+        n33 = P[15] - a3 * u3
+        P[0], P[1], P[2], P[3] = n00, n01, n02, n03
+        P[4], P[5], P[6], P[7] = n01, n11, n12, n13
+        P[8], P[9], P[10], P[11] = n02, n12, n22, n23
+        P[12], P[13], P[14], P[15] = n03, n13, n23, n33
         x = self.x
-        x[0] += u0 * g
-        x[1] += u1 * g
-        x[2] += u2 * g
-        x[3] += u3 * g
+        x[0] += a0 * innov
+        x[1] += a1 * innov
+        x[2] += a2 * innov
+        x[3] += a3 * innov
         return ratio
 
     def fuse_baro(self, altitude_m: float) -> float:

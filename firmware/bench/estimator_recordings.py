@@ -266,10 +266,11 @@ def make_recording(name: str, duration_s: float = 30.0) -> Recording:
     assert len({accel_pose(*m) for m in means}) == 6
     accel_cal = fit_accel_six_position(means).params()
 
-    # 2) magnetometer rotation recording: 30 s of tumbling, 100 Hz.
+    # 2) magnetometer rotation recording: 60 s of tumbling, 100 Hz (ArduPilot's onboard
+    # calibration takes about as long).
     mag_samples = []
     mstep = int(round(1e9 / mag_spec.rate_hz))
-    for k in range(3000):
+    for k in range(6000):
         tt = k * 0.01
         q = quat_from_euler(2.5 * math.sin(0.21 * tt), 1.4 * math.sin(0.13 * tt + 0.4), 0.9 * tt)
         truth.set_static(*q)

@@ -3,14 +3,16 @@
 Every filter is fed identical samples of the recordings of
 :mod:`firmware.bench.estimator_recordings`:
 
-* ours (:class:`estimators.estimator.Estimator`) gets the raw samples and the calibration
-  results as parameters (six-position accelerometer fit, magnetometer ellipsoid fit,
-  compass-motor fit, the declination) and the battery current, and does its own boot gyro calibration in the 2 s still period;
+* ours (:class:`estimators.estimator.Estimator`) gets the raw samples, the battery current
+  and the calibration results as parameters (six-position accelerometer fit, magnetometer
+  ellipsoid fit, compass-motor fit, the declination), and does its own boot gyro
+  calibration in the 2 s still period;
 * ``ahrs.filters.Mahony``, ``Madgwick`` and ``EKF`` (benchmark-only dependency, the ``bench``
   extra) have no calibration stage, so they get the samples after the same static
-  corrections: accelerometer offset/scale, hard/soft iron, and the gyro offset our boot
-  calibration measured in the still period, and the compass-motor compensation. They run MARG updates at the IMU rate with the
-  newest magnetometer sample held (100 Hz mag, 500 Hz IMU), dt from the sample timestamps, and
+  corrections: accelerometer offset/scale, hard/soft iron, compass-motor compensation, and
+  the gyro offset our boot calibration measured in the still period. They run MARG updates
+  at the IMU rate with the newest magnetometer sample held (100 Hz mag, 500 Hz IMU), dt
+  from the sample timestamps, and
   start from our initial attitude (accelerometer + magnetometer) at the instant ours
   initialises, so every filter is scored over the same span. Gains are the package defaults
   (Mahony k_P = 1, k_I = 0.3; Madgwick beta = 0.041; EKF noises 0.3^2, 0.5^2, 0.8^2) with the
@@ -93,7 +95,8 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
     k = -1
     k_init = -1
     q_init = None
-    for kind, s in rec.events:
+    armed_at = -1
+    for i_ev, (kind, s) in enumerate(rec.events):
         dispatch[kind](s)
         if kind != "imu":
             continue
@@ -107,6 +110,7 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
         est.output(st)
         if not est.armed and est.gyro_cal.done and k * (1.0 / rec.imu_rate_hz) > 2.0:
             est.set_armed(True)  # motors start after the boot period
+            armed_at = i_ev
         qt = rec.truth_q[k]
         qe = (st.q_w, st.q_x, st.q_y, st.q_z)
         att_err.append(_angle_deg(qt, qe))
@@ -121,12 +125,11 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
         calls = {"imu": e2.update_imu, "mag": e2.update_mag, "baro": e2.update_baro,
                  "pos": e2.update_position, "bat": e2.update_battery}
         feed = [(calls[kind], s) for kind, s in rec.events]
-        armed_at = len(feed) // 10
         t0 = time.perf_counter()
         for i, (f, s) in enumerate(feed):
             f(s)
             if i == armed_at:
-                e2.armed = True
+                e2.set_armed(True)
         costs.append((time.perf_counter() - t0) / n_imu * 1e6)
     out = {
         "attitude_rms_deg": _rms(att_err),
