@@ -47,8 +47,10 @@ class DeviceHealth:
         "name", "flags", "max_attempts", "budget_ns", "fail_after", "consecutive_failures",
         "transactions", "bus_errors", "timeouts", "naks", "retries", "failures", "samples",
         "stuck_events", "range_events", "fifo_overflows", "config_fixes", "identity_errors",
-        "crc_errors", "recoveries", "last_error",
+        "crc_errors", "recoveries", "last_error", "clean_ops",
     )
+
+    CLEAR_AFTER = 32  # clean operations after the last error before BUS_ERROR clears
 
     def __init__(
         self, name: str, max_attempts: int = 3, budget_ns: int = 400_000, fail_after: int = 5
@@ -74,6 +76,7 @@ class DeviceHealth:
         self.crc_errors = 0
         self.recoveries = 0
         self.last_error = ""
+        self.clean_ops = 0
 
     def count_error(self, exc: BusError) -> None:
         """One failed attempt (before any retry decision)."""
@@ -91,14 +94,18 @@ class DeviceHealth:
         self.consecutive_failures = 0
         if retried:
             self.flags |= HealthFlag.BUS_ERROR
+            self.clean_ops = 0
         elif self.flags & HealthFlag.BUS_ERROR:
-            self.flags &= ~HealthFlag.BUS_ERROR
+            self.clean_ops += 1
+            if self.clean_ops >= self.CLEAR_AFTER:
+                self.flags &= ~HealthFlag.BUS_ERROR
 
     def op_failed(self) -> bool:
         """An operation failed after its retries; True when the device is now FAILED."""
         self.failures += 1
         self.consecutive_failures += 1
         self.flags |= HealthFlag.BUS_ERROR
+        self.clean_ops = 0
         if self.consecutive_failures >= self.fail_after and not self.flags & HealthFlag.FAILED:
             self.flags |= HealthFlag.FAILED
             return True

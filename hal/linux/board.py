@@ -44,6 +44,7 @@ class BusOpener:
     """Opens the real buses (one shared handle per I2C adapter)."""
 
     sysfs_root: str | None = None  # None: the board file's [outputs] sysfs_root
+    pwm_syscalls: Any = None  # None: os.open/write/close on the attribute files
 
     def __init__(self) -> None:
         self._i2c: dict[str, Any] = {}
@@ -324,7 +325,7 @@ class LinuxBoard:
 
         def channel(o: dict[str, Any], period_ns: int, safe_us: float) -> Any:
             if o["driver"] == "sysfs":
-                pwm = SysfsPwm(o["chip"], o["channel"], root=root)
+                pwm = SysfsPwm(o["chip"], o["channel"], root=root, syscalls=op.pwm_syscalls)
                 pwm.open(period_ns, int(round(safe_us * 1000)))
                 self._closers.append(pwm.close)
                 return SysfsPulse(pwm)

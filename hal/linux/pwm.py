@@ -6,10 +6,13 @@ and a new value is one ``write(2)``; sysfs ignores the file offset for attribute
 (fs/sysfs/file.c ``sysfs_kf_write``), so no ``lseek`` is needed.
 
 Kernel rules followed (Documentation/driver-api/pwm.rst, "Using PWMs with the sysfs
-interface"; drivers/pwm/core.c ``pwm_apply_state``): a channel must be exported before its
-directory exists; ``period`` must be non-zero and never below ``duty_cycle``, so on a fresh
-channel (period 0, duty 0) the order is ``period`` then ``duty_cycle``; ``polarity`` only
-while disabled; ``enable`` last. Values are decimal nanoseconds followed by a newline.
+interface"; drivers/pwm/core.c ``pwm_apply_state``): a channel's directory exists only
+after its number is written to ``export``; ``period`` must be non-zero and never below
+``duty_cycle``, so on a fresh channel (period 0, duty 0) the order is ``period`` then
+``duty_cycle``; ``polarity`` only while disabled; ``enable`` last. Values are decimal
+nanoseconds followed by a newline.
+The attribute ``open``/``write``/``close`` calls go through ``syscalls`` (``os`` by default),
+so a test can check every write against those rules (``sil.emulated.sysfs_pwm``).
 """
 
 from __future__ import annotations
@@ -18,10 +21,22 @@ import errno
 import os
 import time
 from collections.abc import Callable
+from typing import Any
 
 from hal.linux.bus import BusFault, BusTransferError, bus_error
 
 SYSFS_PWM_ROOT = "/sys/class/pwm"
+
+
+class _Os:
+    """The three syscalls used on attributes; tests hand in a checking fake instead."""
+
+    open = staticmethod(os.open)
+    write = staticmethod(os.write)
+    close = staticmethod(os.close)
+
+
+_OS = _Os()
 
 
 class SysfsPwm:
@@ -30,7 +45,7 @@ class SysfsPwm:
 
     __slots__ = (
         "chip", "channel", "root", "chip_path", "path", "period_ns", "duty_ns", "_duty_fd",
-        "_sleep", "_export_timeout_s",
+        "_sleep", "_export_timeout_s", "_os",
     )
 
     def __init__(
@@ -40,7 +55,9 @@ class SysfsPwm:
         root: str = SYSFS_PWM_ROOT,
         export_timeout_s: float = 2.0,
         sleep: Callable[[float], None] = time.sleep,
+        syscalls: object | None = None,
     ) -> None:
+        self._os: Any = syscalls or _OS
         self.chip = chip
         self.channel = channel
         self.root = root
@@ -59,11 +76,11 @@ class SysfsPwm:
     def _write_attr(self, name: str, value: str) -> None:
         p = os.path.join(self.path, name)
         try:
-            fd = os.open(p, os.O_WRONLY)
+            fd = self._os.open(p, os.O_WRONLY)
             try:
-                os.write(fd, value.encode() + b"\n")
+                self._os.write(fd, value.encode() + b"\n")
             finally:
-                os.close(fd)
+                self._os.close(fd)
         except OSError as exc:
             raise bus_error(exc, f"{self.label} write {name}={value}") from None
 
@@ -79,11 +96,11 @@ class SysfsPwm:
         fresh = not os.path.isdir(self.path)
         if fresh:
             try:
-                fd = os.open(os.path.join(self.chip_path, "export"), os.O_WRONLY)
+                fd = self._os.open(os.path.join(self.chip_path, "export"), os.O_WRONLY)
                 try:
-                    os.write(fd, f"{self.channel}\n".encode())
+                    self._os.write(fd, f"{self.channel}\n".encode())
                 finally:
-                    os.close(fd)
+                    self._os.close(fd)
             except OSError as exc:
                 raise bus_error(exc, f"{self.label} export") from None
             self._wait_exported()
@@ -103,7 +120,7 @@ class SysfsPwm:
             self._write_attr("polarity", polarity)
         self._write_attr("enable", "1")
         try:
-            self._duty_fd = os.open(os.path.join(self.path, "duty_cycle"), os.O_WRONLY)
+            self._duty_fd = self._os.open(os.path.join(self.path, "duty_cycle"), os.O_WRONLY)
         except OSError as exc:
             raise bus_error(exc, f"{self.label} open duty_cycle") from None
 
@@ -130,7 +147,7 @@ class SysfsPwm:
         elif duty_ns > self.period_ns:
             duty_ns = self.period_ns
         try:
-            os.write(self._duty_fd, b"%d\n" % duty_ns)
+            self._os.write(self._duty_fd, b"%d\n" % duty_ns)
         except OSError as exc:
             self.duty_ns = -1  # unknown: write again next time
             raise bus_error(exc, f"{self.label} duty_cycle") from None
@@ -139,17 +156,17 @@ class SysfsPwm:
     def close(self, unexport: bool = False) -> None:
         if self._duty_fd >= 0:
             try:
-                os.close(self._duty_fd)
+                self._os.close(self._duty_fd)
             except OSError:
                 pass
             self._duty_fd = -1
         if unexport:
             try:
                 self._write_attr("enable", "0")
-                fd = os.open(os.path.join(self.chip_path, "unexport"), os.O_WRONLY)
+                fd = self._os.open(os.path.join(self.chip_path, "unexport"), os.O_WRONLY)
                 try:
-                    os.write(fd, f"{self.channel}\n".encode())
+                    self._os.write(fd, f"{self.channel}\n".encode())
                 finally:
-                    os.close(fd)
+                    self._os.close(fd)
             except (OSError, BusTransferError):
                 pass

@@ -51,9 +51,11 @@ class EmulatedOpener(BusOpener):
         sources: Sources,
         sysfs_root: str | None = None,
         can_channel: str = "mcr-emulated",
+        pwm_syscalls: Any = None,
     ) -> None:
         super().__init__()
         self.sysfs_root = sysfs_root
+        self.pwm_syscalls = pwm_syscalls
         self.clock = clock
         self.chips: dict[str, Any] = {}
         self.faults: dict[str, Faults] = {}

@@ -117,6 +117,7 @@ class Mpu9250Config:
     mag_poll_hz: float = 200.0  # EXT_SENS_DATA polling, >= 2x the AK8963's 100 Hz
     stuck_window_s: float = 0.02  # identical frames for this long = STUCK (noise makes it rare)
     mag_stale_s: float = 0.1  # no new AK8963 data for this long = STALE
+    stale_fail_s: float = 0.2  # no IMU sample for this long while running = FAILED
     check_every: int = 10  # one configuration register re-read every N reads
 
     def __post_init__(self) -> None:
@@ -177,6 +178,7 @@ class Mpu9250:
         self.same_since_ns = 0
         self.saturated = False
         self.last_sample_ns = 0
+        self.empty_since_ns = 0
         # magnetometer
         self.mag_state = _MAG_OFF if not cfg.mag else _MAG_STEP
         self.mag_step = 0
@@ -294,6 +296,7 @@ class Mpu9250:
                 return False
             self._reset_fifo()
             self.state = _RUN
+            self.empty_since_ns = 0
             self.last_sample_ns = now
             self.same_since_ns = now
             h.set(HealthFlag.STARTING, False)
@@ -310,6 +313,8 @@ class Mpu9250:
     def _restart(self, now: int) -> None:
         self.state = _PROBE
         self.config_attempts = 0
+        self.empty_since_ns = 0
+        self._drop_mag_table()
         self.h.set(HealthFlag.STARTING, True)
         if self.cfg.mag:
             self.mag_state = _MAG_STEP
@@ -354,8 +359,21 @@ class Mpu9250:
             sample = self._read_fifo(now)
         else:
             sample = self._read_poll(now)
-        if sample is None and now - self.last_sample_ns > 20 * self.period_ns:
-            self.h.set(HealthFlag.STALE, True)
+        if sample is not None:
+            self.empty_since_ns = 0
+        elif not self.empty_since_ns:
+            self.empty_since_ns = now  # first read without data (a stalled loop is not this)
+        elif now - self.empty_since_ns > 20 * self.period_ns:
+            h = self.h
+            h.set(HealthFlag.STALE, True)
+            if now - self.empty_since_ns > self.cfg.stale_fail_s * 1e9:
+                # answering the bus (SPI never NAKs) but producing nothing: a chip that is
+                # gone reads all ones; treat as not answering, re-probe from now on
+                h.last_error = f"no samples for {(now - self.empty_since_ns) * 1e-9:.2f} s"
+                h.set(HealthFlag.FAILED, True)
+                self._bus.failed_at_ns = now or 1
+                self._on_failed()
+                self.empty_since_ns = 0
         return sample
 
     def _read_fifo(self, now: int) -> ImuSample | None:
@@ -575,9 +593,13 @@ class Mpu9250:
             self.mag_mounting, now, self.mag_device_id, hy * ay * k, hx * ax * k, -hz * az * k
         )
 
-    def _restart_mag(self) -> None:
+    def _drop_mag_table(self) -> None:
         tbl = self.config_table
         tbl[:] = [e for e in tbl if e[0] not in (I2C_SLV0_ADDR, I2C_SLV0_REG, I2C_SLV0_CTRL)]
+        self.check_index = 0
+
+    def _restart_mag(self) -> None:
+        self._drop_mag_table()
         self.mag_state = _MAG_STEP
         self.mag_step = 0
         self.mag_h.set(HealthFlag.STARTING, True)
