@@ -187,7 +187,7 @@ class FlatCodec:
     generic decoder otherwise (a reader must accept any valid encoding).
     """
 
-    __slots__ = ("message", "names", "_struct", "_tags", "_nvals", "size")
+    __slots__ = ("message", "names", "_struct", "_tags", "_nvals", "size", "_args")
 
     def __init__(self, m: MessageDef) -> None:
         fmt = "<"
@@ -205,11 +205,18 @@ class FlatCodec:
         self._tags = tags
         self._nvals = len(tags)
         self.size = self._struct.size
+        self._args: list[object] = [None] * (2 * self._nvals)  # tags fixed, values per call
+        self._args[0::2] = tags
 
     def encode(self, values: tuple[object, ...] | list[object]) -> bytes:
-        """Values in field order (ints for integer fields, floats for double)."""
-        args: list[object] = [None] * (2 * self._nvals)
-        args[0::2] = self._tags
+        """Values in field order (ints for integer fields, floats for double).
+
+        Not re-entrant (one argument list is reused): one codec per thread.
+        """
+        args = self._args
+        if len(values) != self._nvals:
+            raise ValueError(f"{self.message.full_name}: {len(values)} values, "
+                             f"{self._nvals} fields")
         args[1::2] = values
         return self._struct.pack(*args)
 
