@@ -85,3 +85,16 @@ def test_replay_of_recovered_prefix(sil_log, tmp_path):
     recover(str(cut), str(out))
     r = replay(str(out))
     assert 0 < r.ticks < n_ticks and r.bit_exact
+
+
+def test_cli_replay_and_info_json(sil_log, capsys):
+    import json
+
+    from firmware.cli.main import main
+
+    assert main(["log", "replay", sil_log[0]]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["bit_exact"] and out["ticks"] == sil_log[1]
+    assert main(["log", "info", sil_log[0], "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["finished"] and info["metadata"]["mcr.flight"]["airframe"] == "mcr"
