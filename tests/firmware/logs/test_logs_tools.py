@@ -144,3 +144,31 @@ def test_recover_foreign_file_leaves_nothing(tmp_path, capsys):
 def test_read_log_unknown_topic_is_typed_error(flight_log):
     with pytest.raises(LogFileError):
         read_log(flight_log, ["/mcr/imu"]).topic("/nope")
+
+
+def test_foreign_mcap_from_the_reference_writer(tmp_path, capsys):
+    import json
+
+    from mcap.writer import Writer
+
+    p = tmp_path / "foreign.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("pt", "jsonschema", b'{"type": "object"}')
+        cid = w.register_channel("/points", "json", sid)
+        for i in range(20):
+            w.add_message(cid, i * 10_000_000, json.dumps({"x": i * 0.5, "p": {"y": i}}).encode(),
+                          i * 10_000_000)
+        w.finish()
+    info = log_info(str(p))
+    assert info.finished and info.topics[0].count == 20
+    assert info.topics[0].rate_hz == pytest.approx(100.0)
+    files = export_csv(str(p), tmp_path / "csv")
+    with open(files[0]) as f:
+        rows = list(csv.DictReader(f))
+    assert rows[3]["x"] == "1.5" and rows[3]["p.y"] == "3"
+    assert main(["log", "plot", str(p), "--out", str(tmp_path / "pl")]) == 2
+    assert main(["log", "replay", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith("mcr: error:") for e in err)
