@@ -24,6 +24,7 @@ whole 2^32 lap; found by tests/firmware/bridge/test_shm_rings.py). Payloads may 
 
 from __future__ import annotations
 
+import mmap
 import struct
 import sys
 
@@ -67,7 +68,7 @@ class RingWriter:
 
     __slots__ = ("_buf", "_w", "_cap", "_slot", "_n")
 
-    def __init__(self, buf: bytearray | memoryview, capacity: int,
+    def __init__(self, buf: bytearray | memoryview | mmap.mmap, capacity: int,
                  slot_size: int = RECORD_SIZE + 8) -> None:
         if len(buf) < ring_bytes(capacity, slot_size):
             raise ValueError("ring buffer too small")
@@ -81,7 +82,7 @@ class RingWriter:
         _HDR.pack_into(self._buf, 0, _MAGIC, capacity, slot_size, 0)
 
     @classmethod
-    def resume(cls, buf: bytearray | memoryview) -> RingWriter:
+    def resume(cls, buf: bytearray | memoryview | mmap.mmap) -> RingWriter:
         """A writer continuing an initialised ring at its stored ``write_count`` (a restarted
         producer process); the header is not rewritten, so a reader never sees the count
         jump back."""
@@ -142,7 +143,7 @@ class RingReader:
 
     __slots__ = ("_buf", "_w", "_cap", "_slot", "_n", "dropped", "torn")
 
-    def __init__(self, buf: bytearray | memoryview) -> None:
+    def __init__(self, buf: bytearray | memoryview | mmap.mmap) -> None:
         self._buf = memoryview(buf)
         magic, cap, slot, _ = _HDR.unpack_from(self._buf, 0)
         if magic != _MAGIC:

@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 from firmware.bridge import shm
 from firmware.companion.pump import Pump, RingCommandSink
@@ -132,18 +133,25 @@ class SafeAction:
         self._board_fn: Callable[[str], object] | None = None
         if board_file is not None:
             self._board_fn = _board_safe_function()
+            # Import the output drivers now: when the loop dies there is no time for it.
+            importlib.import_module("hal.linux.board")
 
     def __call__(self, status: shm.StatusBlock) -> None:
         self.runs += 1
-        if self.board_file is not None:
-            if self._board_fn is not None:
-                self._board_fn(self.board_file)
-            else:
-                import subprocess
+        try:
+            if self.board_file is not None:
+                if self._board_fn is not None:
+                    for line in self._board_fn(self.board_file) or ():  # type: ignore[attr-defined]
+                        print(f"mcr companion: outputs-safe: {line}", file=sys.stderr)
+                else:
+                    import subprocess
 
-                subprocess.run([sys.executable, "-m", "firmware.cli.main", "outputs-safe",
-                                "--board", self.board_file], check=False, timeout=10)
-        mark_safe(status, shm.SafedBy.COMPANION)
+                    subprocess.run([sys.executable, "-m", "firmware.cli.main", "outputs-safe",
+                                    "--board", self.board_file], check=False, timeout=10)
+        except Exception as exc:  # noqa: BLE001 - still mark, still report, keep running
+            print(f"mcr companion: outputs-safe failed: {exc}", file=sys.stderr)
+        finally:
+            mark_safe(status, shm.SafedBy.COMPANION)
 
 
 def _board_safe_function() -> Callable[[str], object] | None:
@@ -205,6 +213,10 @@ class Companion:
 
     def stop(self, *_: object) -> None:
         self._stop = True
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop
 
     def _attach(self, deadline: float, alive: Callable[[], bool] | None) -> bool:
         while not self._stop:
@@ -302,8 +314,8 @@ class Companion:
         return None
 
 
-def load_service_plugins() -> list[object]:
-    mods = []
+def load_service_plugins() -> list[Any]:
+    mods: list[Any] = []
     for name in SERVICE_PLUGINS:
         try:
             mods.append(importlib.import_module(name))

@@ -17,7 +17,7 @@ import subprocess
 import sys
 from collections.abc import Sequence
 
-from firmware.companion.process import Companion, SafeAction
+from firmware.companion.process import Companion, SafeAction, Verdict
 from firmware.companion.service import Service
 from firmware.errors import McrError
 
@@ -53,6 +53,11 @@ def run_pair(rt_args: Sequence[str], shm_name: str, shm_dir: str,
             # The child failed before creating its files (bad config): its own message and
             # exit status are the answer.
     finally:
+        if comp.last_verdict == Verdict.STOPPED and not comp.stopping:
+            try:  # the loop stopped by itself: let it finish its exit (stats, unmapping)
+                child.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                pass
         if child.poll() is None:
             child.send_signal(signal.SIGTERM)
         try:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 from firmware.bridge import shm
-from firmware.companion.process import SafeAction, services_from_args
+from firmware.companion.process import SafeAction, load_service_plugins, services_from_args
 from firmware.rt.launcher import run_pair, unique_shm_name
 
 
@@ -30,12 +30,43 @@ def rt_args_from(args: argparse.Namespace, shm_name: str, shm_dir: str) -> list[
         out += ["--duration", str(float(duration))]
     if getattr(args, "require_rt", False):
         out.append("--require-rt")
-    if getattr(args, "ground", False):
-        out.append("--ground")
+    if getattr(args, "fly", False):
+        out.append("--fly")  # held, armed, released into a hover
+    else:
+        out.append("--ground")  # sits on the ground until a ground station arms it
     return out
 
 
+def add_realtime_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``mcr sil --realtime`` besides the lockstep ones (for ``sil_cmd``), and the
+    companion service plug-ins' options (``--mavlink``, ``--log-dir``, ...)."""
+    p.add_argument("--priority", type=int, default=50, help="--realtime: SCHED_FIFO priority")
+    p.add_argument("--cpu", type=int, default=None, help="--realtime: CPU of the RT process")
+    p.add_argument("--require-rt", action="store_true",
+                   help="--realtime: refuse to run without SCHED_FIFO and mlockall")
+    p.add_argument("--shm-dir", default=shm.DEFAULT_DIR, help="--realtime: shm directory")
+    p.add_argument("--fly", action="store_true",
+                   help="--realtime: arm and hover by itself (otherwise wait on the ground)")
+    for mod in load_service_plugins():
+        add = getattr(mod, "add_arguments", None)
+        if add is not None:
+            add(p)
+
+
+def _with_plugin_defaults(args: argparse.Namespace) -> argparse.Namespace:
+    """``args`` plus the defaults of plug-in options the caller's parser did not add."""
+    p = argparse.ArgumentParser(add_help=False)
+    for mod in load_service_plugins():
+        add = getattr(mod, "add_arguments", None)
+        if add is not None:
+            add(p)
+    ns = p.parse_args([])
+    ns.__dict__.update(vars(args))
+    return ns
+
+
 def run_realtime_sil(args: argparse.Namespace) -> int:
+    args = _with_plugin_defaults(args)
     shm_dir = getattr(args, "shm_dir", None) or shm.DEFAULT_DIR
     name = getattr(args, "shm_name", None) or unique_shm_name()
     duration = getattr(args, "duration", None)

@@ -34,6 +34,7 @@ import os
 import struct
 import sys
 from dataclasses import dataclass, field
+from typing import Any
 
 from firmware.errors import ConfigError
 
@@ -98,11 +99,9 @@ class _Libc:
         self._c = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
         self._c.mlockall.argtypes = [ctypes.c_int]
         self._c.munlockall.argtypes = []
-        try:
-            self._mallopt = self._c.mallopt
+        self._mallopt: Any = getattr(self._c, "mallopt", None)  # glibc only (not musl)
+        if self._mallopt is not None:
             self._mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-        except AttributeError:  # not glibc (musl): nothing to tune
-            self._mallopt = None
 
     def mlockall(self, flags: int) -> int:
         """0, or the errno of the failure."""
@@ -125,6 +124,10 @@ def libc() -> _Libc:
     if _libc is None:
         _libc = _Libc()
     return _libc
+
+
+def _errname(exc: OSError) -> str:
+    return errno.errorcode.get(exc.errno or 0, str(exc.errno))
 
 
 def fifo_priority_range() -> tuple[int, int]:
@@ -233,7 +236,7 @@ def probe_fifo(session: RtSession, priority: int) -> None:
     try:
         _setscheduler_fifo(priority)
     except PermissionError as exc:
-        session.status.problems.append(f"SCHED_FIFO {priority}: {errno.errorcode[exc.errno]}")
+        session.status.problems.append(f"SCHED_FIFO {priority}: {_errname(exc)}")
         session.fifo_refused = True
     else:
         leave_fifo()
@@ -246,7 +249,7 @@ def set_fifo(session: RtSession, priority: int) -> None:
     try:
         _setscheduler_fifo(priority)
     except PermissionError as exc:
-        session.status.problems.append(f"SCHED_FIFO {priority}: {errno.errorcode[exc.errno]}")
+        session.status.problems.append(f"SCHED_FIFO {priority}: {_errname(exc)}")
         session.fifo_refused = True
     else:
         session.status.fifo_priority = priority
