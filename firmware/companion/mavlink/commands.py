@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -138,8 +138,6 @@ class CommandStats:
     manual_rejected: int = 0
     prearm_pass: bool = False
     prearm_checked: bool = False
-    arm_pending_ns: int | None = None
-    log: list[str] = field(default_factory=list)
 
 
 class CommandHandler:
@@ -176,7 +174,6 @@ class CommandHandler:
             elif not ctx.view.loop_alive(ctx.now_ns()):
                 return M.MAV_RESULT_TEMPORARILY_REJECTED
             ctx.to_loop(LoopCommand.ARM, (1.0 if force else 0.0,))
-            self.stats.arm_pending_ns = ctx.now_ns()
             return M.MAV_RESULT_ACCEPTED
         if p[0] == 0.0:
             if not mode.armed:

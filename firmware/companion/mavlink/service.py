@@ -46,7 +46,6 @@ REJECT_REPORT_NS = 5_000_000_000
 """At most one STATUSTEXT about rejected (signing) packets per 5 s of loop time."""
 PARAM_SAVE_DELAY_NS = 500_000_000
 """A burst of PARAM_SETs is saved once, this long after the last (loop time)."""
-ARM_CONFIRM_NS = 1_000_000_000
 MAX_STATUSTEXT_QUEUE = 32
 
 # Messages that may arrive unsigned when signing is on: RADIO_STATUS is injected by SiK
@@ -172,13 +171,14 @@ class MavlinkService:
                 self._handle_frame(i, link, frame, addr)
         self._update_counters()
         self._report_rejects(now_ns)
-        ev = self.failsafe.poll(now_ns, self.view.mode.flying)
+        mode = self.view.mode
+        # A landing vehicle is already doing the safest thing: the failsafe waits.
+        ev = self.failsafe.poll(now_ns, mode.flying and not mode.landing)
         if ev is not None:
             self.statustext(ev.severity, ev.text)
             if ev.command is not None:
                 self._to_loop(ev.command, ())
         self.telemetry.failsafe_active = self.failsafe.lost and self.failsafe.triggered
-        self._check_arm_result(now_ns)
         for i in range(len(self.links)):
             for msgid in self.streams[i].due(now_ns):
                 for msg in self.telemetry.build(msgid, now_ns):
@@ -284,9 +284,13 @@ class MavlinkService:
             verdict = self.signing.verify(frame)
             if verdict is Verdict.UNSIGNED and frame.msgid in UNSIGNED_ALLOWED:
                 pass
-            elif verdict is not Verdict.OK:
-                self.signing.check(frame)  # counts it; a failing frame changes nothing else
-                return
+            else:
+                # counts the verdict; only an authentic frame records its stream's timestamp
+                # (whatever its content: a replay of an authentic but refused request is
+                # still a replay), a failing one changes nothing else
+                self.signing.check(frame)
+                if verdict is not Verdict.OK:
+                    return
         try:
             msg = self._dec.decode(bytearray(frame.raw))
         except Exception:  # pymavlink raises MAVError, struct.error, ValueError, ...
@@ -298,8 +302,6 @@ class MavlinkService:
             self.rx.handler_errors += 1
             return
         if accepted:
-            if self.signing.enabled and frame.signed:
-                self.signing.check(frame)  # verified above: now record its timestamp
             self.rx.accepted += 1
             link.note_valid(addr)
 
@@ -455,16 +457,6 @@ class MavlinkService:
         pending, self._requested = self._requested, []
         for i, m in pending:
             self._send(i, m)
-
-    def _check_arm_result(self, now_ns: int) -> None:
-        t = self.commands.stats.arm_pending_ns
-        if t is None:
-            return
-        if self.view.mode.armed:
-            self.commands.stats.arm_pending_ns = None
-        elif now_ns - t > ARM_CONFIRM_NS:
-            self.commands.stats.arm_pending_ns = None
-            self.statustext(M.MAV_SEVERITY_CRITICAL, "Arming refused by the flight loop")
 
     # --- counters -----------------------------------------------------------------------
 

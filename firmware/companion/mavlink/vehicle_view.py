@@ -25,6 +25,12 @@ MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
 MAV_STATE_EMERGENCY = 6
 
+HEALTH_KIND: int | None = getattr(Kind, "HEALTH", None)
+"""Record kind of the HAL health summary, once the loop sends one (fields: imu, mag, baro,
+position, servos, escs, battery, each a hal.types.Health value)."""
+BATTERY_KIND: int | None = getattr(Kind, "BATTERY", None)
+"""Record kind of the battery (voltage_v, current_a, remaining_frac), once the loop sends one."""
+
 LOOP_DEAD_NS = 500_000_000
 """No TELEMETRY record for this long (loop time of the companion's clock) = the loop is dead."""
 
@@ -36,6 +42,7 @@ class ModeInfo:
     flying: bool
     failsafe: bool
     guided: bool  # accepts position/velocity targets
+    landing: bool = False
 
 
 _GROUND = ("DISARM", "INIT", "BOOT", "STANDBY", "IDLE", "CALIB", "PREFLIGHT", "READY")
@@ -52,7 +59,7 @@ def classify_mode_name(name: str) -> ModeInfo:
     if any(k in n for k in _ARMED_GROUND) and "TAKEOFF" not in n:
         return ModeInfo(name, True, False, False, False)
     fs = any(k in n for k in _FAILSAFE)
-    return ModeInfo(name, True, True, fs, any(k in n for k in _GUIDED))
+    return ModeInfo(name, True, True, fs, any(k in n for k in _GUIDED), "LAND" in n)
 
 
 def _mode_table() -> dict[int, ModeInfo]:
@@ -151,9 +158,7 @@ class VehicleView:
         return (float(t["q_w"]), float(t["q_x"]), float(t["q_y"]), float(t["q_z"]))
 
     def battery(self) -> dict[str, float] | None:
-        kind = getattr(Kind, "BATTERY", None)
-        return self.extra.get(int(kind)) if kind is not None else None
+        return self.extra.get(int(BATTERY_KIND)) if BATTERY_KIND is not None else None
 
     def health(self) -> dict[str, float] | None:
-        kind = getattr(Kind, "HEALTH", None)
-        return self.extra.get(int(kind)) if kind is not None else None
+        return self.extra.get(int(HEALTH_KIND)) if HEALTH_KIND is not None else None

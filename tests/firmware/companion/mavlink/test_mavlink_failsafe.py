@@ -75,3 +75,10 @@ def test_failsafe_heartbeat_status_critical(rig):
     rig.run(6500 * MS, dt_ns=50 * MS)
     hb = [m for m in rig.received if m.get_type() == "HEARTBEAT"][-1]
     assert hb.system_status == M.MAV_STATE_CRITICAL
+
+
+def test_landing_vehicle_is_left_landing(rig):
+    rig.mode = Mode.LANDING
+    _fly_with_gcs(rig, 1)
+    rig.run(6500 * MS, dt_ns=50 * MS)
+    assert not [c for c, _ in rig.sink.commands() if c in (CommandId.LAND, CommandId.HOLD)]

@@ -68,3 +68,38 @@ def test_mission_list_is_empty(rig):
     msgs = rig.exchange(M.MAVLink_mission_request_list_message(1, 1, 0))
     mc = [m for m in msgs if m.get_type() == "MISSION_COUNT"]
     assert len(mc) == 1 and mc[0].count == 0
+
+
+def test_sys_status_and_battery_from_health_and_battery_records(rig, monkeypatch):
+    """When the loop sends HEALTH and BATTERY records (proposed kinds), they are used."""
+    from firmware.bridge import records
+    from firmware.companion.mavlink import vehicle_view
+    from hal.types import Health
+
+    class FakeKind(int):
+        name = "X"
+
+    health, battery = FakeKind(90), FakeKind(91)
+    fields_h = ("imu", "mag", "baro", "position", "servos", "escs", "battery")
+    monkeypatch.setitem(records.SPECS, health, records.RecordSpec(health, fields_h, "B" * 7))
+    monkeypatch.setitem(records.SPECS, battery, records.RecordSpec(
+        battery, ("voltage_v", "current_a", "remaining_frac"), "ddd"))
+    monkeypatch.setattr(vehicle_view, "HEALTH_KIND", health)
+    monkeypatch.setattr(vehicle_view, "BATTERY_KIND", battery)
+    rig.service.on_record(health, rig.now, (Health.OK, Health.DEGRADED, Health.OK,
+                                            Health.ABSENT, Health.OK, Health.OK, Health.OK))
+    rig.service.on_record(battery, rig.now, (7.4, 3.2, 0.8))
+    msgs = rig.run(1100 * MS)
+    st = [m for m in msgs if m.get_type() == "SYS_STATUS"][-1]
+    mag, gyro = M.MAV_SYS_STATUS_SENSOR_3D_MAG, M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    vis = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+    assert st.onboard_control_sensors_present & mag and not st.onboard_control_sensors_health & mag
+    assert st.onboard_control_sensors_health & gyro
+    assert not st.onboard_control_sensors_present & vis  # ABSENT
+    assert st.voltage_battery == 7400 and st.current_battery == 320 and st.battery_remaining == 80
+    bs = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
+    assert bs.voltages[0] == 7400 and bs.battery_remaining == 80
+    # and a degraded sensor blocks arming
+    from firmware.companion.mavlink.commands import prearm_failures
+
+    assert any("mag unhealthy" in f for f in prearm_failures(rig.service.view, rig.table, rig.now))
