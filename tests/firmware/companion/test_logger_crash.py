@@ -70,4 +70,5 @@ def test_sigkill_loses_at_most_one_interval(tmp_path):
     assert all(b - a == 2_000_000 for a, b in zip(t, t[1:], strict=False))  # no hole
     assert imu.seqs == list(range(1, len(t) + 1))
     lost_ns = last_generated - t[-1]
+    print(f"lost {lost_ns / 1e6:.1f} ms of loop time (bound {INTERVAL_S * 1e3:.0f} ms)")
     assert lost_ns <= INTERVAL_S * 1e9 + 2 * PUMP_PERIOD_NS, lost_ns
