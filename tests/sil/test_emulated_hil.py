@@ -1,0 +1,35 @@
+"""HAL-in-the-loop: a closed-loop SIL flight whose sensors go through the real drivers."""
+
+from hal.types import Health
+from sil.emulated.backend import EmulatedSilBackend, run_emulated_scenario
+
+
+def test_hover_recovery_through_the_emulated_drivers():
+    summary = run_emulated_scenario("hover-recovery", duration_s=6.0, seed=3)
+    assert summary["hal_backend"] == "emulated"
+    assert summary["passed"], summary
+    hal = summary["hal"]
+    assert hal["imu0"]["health"] == "OK" and hal["imu0"]["samples"] > 3500
+    assert hal["imu0.mag"]["samples"] > 600  # 100 Hz AK8963 over ~8 s
+    assert hal["baro0"]["samples"] > 350  # ~50 Hz
+    assert 0.1 < summary["bring_up_s"] < 0.5
+
+
+def test_emulated_backend_replaces_only_the_sensor_roles():
+    from firmware.airframe import load_vehicle
+    from sil.backend import SilOptions
+
+    be = EmulatedSilBackend(load_vehicle("mcr"), SilOptions(seed=1))
+    assert type(be.hal.imu).__name__ == "Mpu9250Imu"
+    assert type(be.hal.baro).__name__ == "Ms5611"
+    assert type(be.hal.servos).__name__ == "SimServos"
+    assert be.t_ns % be.period_ns == 0 and be.bring_up_ns > 100_000_000
+    be.held = True  # in the carrier: at rest, the accelerometer reads -g on z
+    got = 0
+    for _ in range(50):
+        be.step()
+        s = be.hal.imu.read()
+        if s is not None:
+            got += 1
+            assert abs(s.accel_z_m_s2 + 9.8) < 1.0
+    assert got == 50 and be.hal.imu.health() is Health.OK
