@@ -487,7 +487,18 @@ class Estimator:
         state.accel_n_m_s2, state.accel_e_m_s2 = a.an, a.ae
         state.accel_d_m_s2 = a.ad - v.x[2]
         hm = self.health
-        state.flags = self._flags
+        flags = self._flags
+        # IMU outage: no IMU tick runs the health checks, so it is detected here against the
+        # newest sample of any other sensor.
+        newest = self._mag_ns
+        if self._baro_ns > newest:
+            newest = self._baro_ns
+        if self._pos_ns > newest:
+            newest = self._pos_ns
+        if (newest - self._t_ns) * 1e-9 > hm.imu_timeout_s:
+            hm.attitude.force_bad()
+            flags |= _F_ATT_BAD
+        state.flags = flags
         state.attitude_valid = not hm.attitude.bad
         state.altitude_valid = self._baro_seen and not hm.altitude.bad
         state.position_valid = h.aligned and not hm.position.bad
@@ -530,3 +541,4 @@ _F_POS_REJ = int(EstimatorFlags.POS_REJECTED)
 _F_GYRO_CAL = int(EstimatorFlags.GYRO_CAL_PENDING)
 _F_MOVING = int(EstimatorFlags.MOVING)
 _F_NOT_INIT = int(EstimatorFlags.NOT_INITIALISED)
+_F_ATT_BAD = int(EstimatorFlags.ATTITUDE_BAD)

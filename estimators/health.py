@@ -5,7 +5,8 @@ has held for ``fail_time`` seconds (HLT_FAIL_TIME), and clears only after the da
 good for ``recover_time`` seconds (HLT_RECOV_TIME), so a failsafe acting on the flag does not
 chatter. The conditions (evaluated once per filter cycle by :class:`HealthMonitor`):
 
-* attitude: no accepted IMU sample for HLT_IMU_TIMEOUT, the tilt standard deviation above
+* attitude: no accepted IMU sample for HLT_IMU_TIMEOUT (checked in ``Estimator.output``,
+  since without IMU samples there is no filter cycle), the tilt standard deviation above
   HLT_TILT_STD (gravity not fused for long, e.g. sustained acceleration), or gravity
   innovations beyond their 10-SD gate;
 * heading: magnetometer innovations rejected (beyond EKF_MAG_GATE SD) or field strength off,
@@ -59,6 +60,13 @@ class Hysteresis:
         self._t_bad = 0.0
         self._t_good = 0.0
         self.trips = 0
+
+    def force_bad(self) -> None:
+        """Mark bad now (a definitive failure seen outside the periodic check)."""
+        if not self.bad:
+            self.bad = True
+            self.trips += 1
+        self._t_good = 0.0
 
     def update(self, condition_bad: bool, dt: float) -> bool:
         if condition_bad:
