@@ -48,7 +48,7 @@ from firmware.grasp.reference import VehicleGraspReference
 from firmware.param_defs import default_table
 from firmware.params import ParamTable
 from firmware.state import ActuatorCommand, ControlOutput, EstimatorState, Setpoint
-from hal.frames import quat_rotate, quat_rotate_inverse
+from hal.frames import quat_rotate
 from sil.actuators import EscModel
 from sil.plate import N_STATE as PLATE_N
 from sil.plate import PlateSpec, PointContact, plate_deriv, rim_contact_points
@@ -74,8 +74,9 @@ class GraspConfig:
     squeeze_n: float = 4.0
     squeeze_ramp_s: float = 0.5
     lift: bool = False
-    coordinator_hz: int = 100
-    log_hz: int = 100
+    coordinator_hz: int = 50
+    rank_hz: int = 25  # rate of the rank/singular-value monitor (the SVDs), Hz
+    log_hz: int = 50
     start_jitter_m: float = 0.0  # seeded perturbation of Table 1's start points
 
 
@@ -88,6 +89,15 @@ def config_for(name: str, seed: int) -> GraspConfig:
     if name == "grasp-table2":
         return GraspConfig(name=name, approach_rate=4.0, start_jitter_m=jitter)
     raise ScenarioError(f"unknown grasp scenario {name!r} (known: {', '.join(SCENARIOS)})")
+
+
+def _rot(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
+    """Row-major rotation matrix (body -> NED) of a unit quaternion."""
+    return (
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y),
+    )
 
 
 class _Craft:
@@ -110,6 +120,8 @@ class _Craft:
         self.act = ActuatorCommand()
         self.ref: VehicleGraspReference | None = None
         self.ext = [0.0] * 6  # contact force (NED) and torque (body) at the last stage
+        self.last_cmd = [0.0] * 4  # thrust, tau_x, tau_y, tau_z of the previous period
+        self.tv = [0.0] * 4  # their total variation since the start
 
     def tip_state(self, x: list[float]) -> tuple[float, ...]:
         """Fingertip position and velocity, NED."""
@@ -179,10 +191,12 @@ class GraspWorld:
                                       rate_hz=cfg.coordinator_hz,
                                       object_weight_n=self.plate.mass_kg * self.plate.g)
         self._coord_div = cfg.loop_hz // cfg.coordinator_hz
+        self._rank_div = max(1, cfg.coordinator_hz // cfg.rank_hz)
         self._log_div = cfg.loop_hz // cfg.log_hz
         self._pending_ff = np.zeros((4, 3))
         self._pending_tgrasp = math.inf
         self.log = _Log()
+        self._all_latched = False
         self.first_within: list[float] = [math.inf] * 4
         self.dist_at_tb: list[float] = [math.nan] * 4
 
@@ -195,31 +209,53 @@ class GraspWorld:
 
     # -- physics ------------------------------------------------------------------------
     def _contact_forces(self, xs: list[list[float]], xp: list[float]) -> None:
+        """Pad forces for the stage states ``xs`` (vehicles), ``xp`` (plate); fills each craft's
+        ``ext`` (force NED, torque body on the vehicle) and each pad's ``force`` (on the plate)."""
+        Rp = _rot(xp[6], xp[7], xp[8], xp[9])
+        wpx, wpy, wpz = xp[10], xp[11], xp[12]
         for c, pad in zip(self.crafts, self.contacts, strict=True):
             ext = c.ext
             if not pad.latched:
                 ext[0] = ext[1] = ext[2] = ext[3] = ext[4] = ext[5] = 0.0
                 continue
             x = xs[c.index]
-            tx, ty, tz, tvx, tvy, tvz = c.tip_state(x)
-            px, py, pz, pvx, pvy, pvz = pad.point_ned(xp)
+            R = _rot(x[6], x[7], x[8], x[9])
+            rx, ry, rz = c.tip
+            p, q, r = x[10], x[11], x[12]
+            wx, wy, wz = q * rz - r * ry, r * rx - p * rz, p * ry - q * rx
+            tx = x[0] + R[0] * rx + R[1] * ry + R[2] * rz
+            ty = x[1] + R[3] * rx + R[4] * ry + R[5] * rz
+            tz = x[2] + R[6] * rx + R[7] * ry + R[8] * rz
+            tvx = x[3] + R[0] * wx + R[1] * wy + R[2] * wz
+            tvy = x[4] + R[3] * wx + R[4] * wy + R[5] * wz
+            tvz = x[5] + R[6] * wx + R[7] * wy + R[8] * wz
+            cx, cy, cz = pad.r_body
+            ux, uy, uz = wpy * cz - wpz * cy, wpz * cx - wpx * cz, wpx * cy - wpy * cx
+            px = xp[0] + Rp[0] * cx + Rp[1] * cy + Rp[2] * cz
+            py = xp[1] + Rp[3] * cx + Rp[4] * cy + Rp[5] * cz
+            pz = xp[2] + Rp[6] * cx + Rp[7] * cy + Rp[8] * cz
+            pvx = xp[3] + Rp[0] * ux + Rp[1] * uy + Rp[2] * uz
+            pvy = xp[4] + Rp[3] * ux + Rp[4] * uy + Rp[5] * uz
+            pvz = xp[5] + Rp[6] * ux + Rp[7] * uy + Rp[8] * uz
             k, d = pad.k, pad.c
             fx = k * (tx - px) + d * (tvx - pvx)
             fy = k * (ty - py) + d * (tvy - pvy)
             fz = k * (tz - pz) + d * (tvz - pvz)
             f = pad.force
             f[0], f[1], f[2] = fx, fy, fz
-            # on the vehicle: -f at the fingertip
-            bx, by, bz = quat_rotate_inverse(x[6], x[7], x[8], x[9], -fx, -fy, -fz)
-            rx, ry, rz = c.tip
+            # on the vehicle: -f at the fingertip; body components R^T (-f)
+            bx = -(R[0] * fx + R[3] * fy + R[6] * fz)
+            by = -(R[1] * fx + R[4] * fy + R[7] * fz)
+            bz = -(R[2] * fx + R[5] * fy + R[8] * fz)
             ext[0], ext[1], ext[2] = -fx, -fy, -fz
             ext[3] = ry * bz - rz * by
             ext[4] = rz * bx - rx * bz
             ext[5] = rx * by - ry * bx
+        self._Rp = Rp
 
     def _plate_load(self, xp: list[float]) -> tuple[float, ...]:
         fn = fe = fd = tx = ty = tz = 0.0
-        qw, qx, qy, qz = xp[6], xp[7], xp[8], xp[9]
+        R = self._Rp
         for pad in self.contacts:
             if not pad.latched:
                 continue
@@ -227,7 +263,9 @@ class GraspWorld:
             fn += f[0]
             fe += f[1]
             fd += f[2]
-            bx, by, bz = quat_rotate_inverse(qw, qx, qy, qz, f[0], f[1], f[2])
+            bx = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
+            by = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
+            bz = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
             rx, ry, rz = pad.r_body
             tx += ry * bz - rz * by
             ty += rz * bx - rx * bz
@@ -245,36 +283,37 @@ class GraspWorld:
         return out, dp
 
     def _physics(self, h: float) -> None:
-        xs0 = [c.x for c in self.crafts]
+        crafts = self.crafts
+        xs0 = [c.x for c in crafts]
         xp0 = self.xp
         held = self.plate_held
 
-        def add(xs, xp, ks, kp, a):
-            nxs = [[xi + a * ki for xi, ki in zip(x, k, strict=True)] for x, k in zip(xs, ks,
-                                                                                      strict=True)]
-            nxp = xp if held else [xi + a * ki for xi, ki in zip(xp, kp, strict=True)]
-            return nxs, nxp
+        def add(ks: list, kp: tuple | None, a: float) -> tuple[list, list[float]]:
+            nxs = [[xi + a * ki for xi, ki in zip(x, k, strict=False)]
+                   for x, k in zip(xs0, ks, strict=False)]
+            if held or kp is None:
+                return nxs, xp0
+            return nxs, [xi + a * ki for xi, ki in zip(xp0, kp, strict=False)]
 
         k1, p1 = self._derivs(xs0, xp0)
-        xs, xp = add(xs0, xp0, k1, p1, 0.5 * h)
+        xs, xp = add(k1, p1, 0.5 * h)
         k2, p2 = self._derivs(xs, xp)
-        xs, xp = add(xs0, xp0, k2, p2, 0.5 * h)
+        xs, xp = add(k2, p2, 0.5 * h)
         k3, p3 = self._derivs(xs, xp)
-        xs, xp = add(xs0, xp0, k3, p3, h)
+        xs, xp = add(k3, p3, h)
         k4, p4 = self._derivs(xs, xp)
         h6 = h / 6.0
-        for c, a, b, cc, d in zip(self.crafts, k1, k2, k3, k4, strict=True):
+        h3 = h / 3.0
+        for c, a, b, cc, d in zip(crafts, k1, k2, k3, k4, strict=False):
             x = c.x
             for i in range(QUAD_N):
-                x[i] += h6 * (a[i] + 2.0 * (b[i] + cc[i]) + d[i])
+                x[i] += h6 * (a[i] + d[i]) + h3 * (b[i] + cc[i])
             normalize_quat_in(x)
-        if not held:
+        if not held and p1 is not None and p2 is not None and p3 is not None and p4 is not None:
             x = self.xp
             for i in range(PLATE_N):
-                x[i] += h6 * (p1[i] + 2.0 * (p2[i] + p3[i]) + p4[i])
+                x[i] += h6 * (p1[i] + p4[i]) + h3 * (p2[i] + p3[i])
             normalize_quat_in(x)
-        # contact forces at the end of the step, for logs and the next step's plate check
-        self._contact_forces([c.x for c in self.crafts], self.xp)
 
     # -- grippers and coordinator ----------------------------------------------------------
     def _planned_point(self, i: int) -> tuple[float, float, float, float, float, float]:
@@ -284,14 +323,19 @@ class GraspWorld:
 
     def _grippers(self) -> None:
         t, cfg = self.t, self.cfg
+        if self._all_latched and t > cfg.t_b:
+            return
         for c, pad in zip(self.crafts, self.contacts, strict=True):
+            i = c.index
+            if pad.latched and not math.isnan(self.dist_at_tb[i]):
+                continue
             tip = c.tip_state(c.x)
-            cp = self._planned_point(c.index)
+            cp = self._planned_point(i)
             dist = math.dist(tip[:3], cp[:3])
-            if dist <= cfg.capture_m and math.isinf(self.first_within[c.index]):
-                self.first_within[c.index] = t
-            if math.isnan(self.dist_at_tb[c.index]) and t >= cfg.t_b - 1e-9:
-                self.dist_at_tb[c.index] = dist
+            if dist <= cfg.capture_m and math.isinf(self.first_within[i]):
+                self.first_within[i] = t
+            if math.isnan(self.dist_at_tb[i]) and t >= cfg.t_b - 1e-9:
+                self.dist_at_tb[i] = dist
             if pad.latched or t < cfg.t_b - 1e-9:
                 continue
             rel = math.dist(tip[3:], cp[3:])
@@ -300,6 +344,7 @@ class GraspWorld:
                 assert c.ref is not None
                 c.ref.on_latch(t, pad.r_body)
                 self.plate_held = False
+        self._all_latched = all(p.latched for p in self.contacts)
 
     def _coordinator(self) -> None:
         # the outputs computed last period arrive now (one period of link latency each way)
@@ -314,7 +359,8 @@ class GraspWorld:
         target = np.array([PLATE_CENTRE[0], PLATE_CENTRE[1], -h])
         co = self.coord
         co.step(self.t, tips[:, :3], tips[:, 3:], [p.latched for p in self.contacts], target,
-                np.array([p.r_body for p in self.contacts]))
+                np.array([p.r_body for p in self.contacts]),
+                with_ranks=self.n_tick % (self._coord_div * self._rank_div) == 0)
         self._pending_ff = co.force_ff.copy()
         self._pending_tgrasp = co.t_grasp
 
@@ -326,7 +372,15 @@ class GraspWorld:
         vmax = self.vehicle.rotor.max_speed_rad_s
         for c in self.crafts:
             c.firmware_tick(self.t, dt, vmax)
+            o, last, tv = c.out, c.last_cmd, c.tv
+            if self.n_tick:
+                tv[0] += abs(o.thrust_n - last[0])
+                tv[1] += abs(o.tau_x_nm - last[1])
+                tv[2] += abs(o.tau_y_nm - last[2])
+                tv[3] += abs(o.tau_z_nm - last[3])
+            last[0], last[1], last[2], last[3] = o.thrust_n, o.tau_x_nm, o.tau_y_nm, o.tau_z_nm
         if self.n_tick % self._log_div == 0:
+            self._contact_forces([c.x for c in self.crafts], self.xp)
             self.log.record(self)
         self._physics(dt)
         self.t = (self.n_tick + 1) * dt
@@ -370,14 +424,6 @@ class _Log:
         self.latched.append(sum(1 for p in w.contacts if p.latched))
 
 
-def _total_variation(cmds: list[tuple[float, ...]], duration: float) -> list[float]:
-    tv = [0.0] * 4
-    for a, b in zip(cmds, cmds[1:], strict=False):
-        for k in range(4):
-            tv[k] += abs(b[k] - a[k])
-    return [v / duration for v in tv]
-
-
 def summarize(w: GraspWorld, wall_s: float) -> dict:
     """Pass criteria and figures of a finished run (see the issue's list)."""
     cfg, lg = w.cfg, w.log
@@ -395,11 +441,9 @@ def summarize(w: GraspWorld, wall_s: float) -> dict:
     min_normal_all = min((min(lg.normal[i]) for i in idx_after), default=math.nan)
     ratio = max((lg.tangent[i][k] / lg.normal[i][k] for i in idx_squeezed for k in range(4)
                  if lg.normal[i][k] > 0.0), default=math.nan)
-    # chattering: total variation per second of the commanded thrust and torques
-    tv_vehicle = []
-    for k in range(4):
-        cmds = [row[k] for row in lg.cmd]
-        tv_vehicle.append(_total_variation(cmds, lg.t[-1] - lg.t[0] if len(lg.t) > 1 else 1.0))
+    # chattering: total variation per second of the commanded thrust and torques, at the
+    # loop rate (every period's change counts)
+    tv_vehicle = [[v / w.t for v in c.tv] for c in w.crafts]
     # plate altitude tracking
     alt_err = [(-lg.plate[i][2]) - lg.plate_target[i] for i in idx_after]
     plate_drift = [math.dist(lg.plate[i][0:3], PLATE_CENTRE) for i in idx_after]

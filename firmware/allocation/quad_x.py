@@ -79,6 +79,7 @@ class QuadXAllocator:
         self.t_max = self.kt * self.wmax * self.wmax
         self.t_idle = self.kt * (idle_frac * self.wmax) ** 2
         self.thrusts = [0.0, 0.0, 0.0, 0.0]
+        self._speed_scale = 1.0 / (math.sqrt(self.kt) * self.wmax)  # throttle per sqrt(N)
         self.achieved_thrust = 0.0
         self.achieved_tau = [0.0, 0.0, 0.0]
 
@@ -101,9 +102,11 @@ class QuadXAllocator:
         rz = 0.25 * tz / (self.c * self.ysign)
         # roll/pitch part of each rotor
         d0, d1, d2, d3 = -rx + ry, rx - ry, rx + ry, -rx - ry
-        dmin = min(d0, d1, d2, d3)
-        dmax = max(d0, d1, d2, d3)
-        span = dmax - dmin
+        # spread: the four values are +-(rx - ry), +-(rx + ry)
+        a1, a2 = abs(rx - ry), abs(rx + ry)
+        dmax = a1 if a1 > a2 else a2
+        dmin = -dmax
+        span = 2.0 * dmax
         if span > hi - lo:
             k = (hi - lo) / span
             d0, d1, d2, d3 = d0 * k, d1 * k, d2 * k, d3 * k
@@ -119,34 +122,36 @@ class QuadXAllocator:
         b0, b1, b2, b3 = coll + d0, coll + d1, coll + d2, coll + d3
         # yaw part (+rz on 0, 1; -rz on 2, 3), scaled to fit what is left
         k = 1.0
-        for base, sgn in ((b0, 1.0), (b1, 1.0), (b2, -1.0), (b3, -1.0)):
-            y = sgn * rz
-            if y > 0.0 and base + y > hi:
-                k = min(k, max(0.0, (hi - base) / y))
-            elif y < 0.0 and base + y < lo:
-                k = min(k, max(0.0, (lo - base) / y))
+        if rz > 0.0:
+            room = min(hi - b0, hi - b1, b2 - lo, b3 - lo)
+            if rz > room:
+                k = max(0.0, room / rz)
+        elif rz < 0.0:
+            room = min(b0 - lo, b1 - lo, hi - b2, hi - b3)
+            if -rz > room:
+                k = max(0.0, room / -rz)
         if k < 1.0:
             flags |= SAT_YAW | SAT_MOTOR
         yz = k * rz
         t = self.thrusts
-        t[0], t[1], t[2], t[3] = b0 + yz, b1 + yz, b2 - yz, b3 - yz
-        inv = 1.0 / self.wmax
-        kt = self.kt
+        t0, t1, t2, t3 = b0 + yz, b1 + yz, b2 - yz, b3 - yz
+        t0 = lo if t0 < lo else (hi if t0 > hi else t0)
+        t1 = lo if t1 < lo else (hi if t1 > hi else t1)
+        t2 = lo if t2 < lo else (hi if t2 > hi else t2)
+        t3 = lo if t3 < lo else (hi if t3 > hi else t3)
+        t[0], t[1], t[2], t[3] = t0, t1, t2, t3
+        s = self._speed_scale
         m = out.motors
-        for i in range(4):
-            ti = t[i]
-            if ti < lo:
-                ti = lo
-            elif ti > hi:
-                ti = hi
-            t[i] = ti
-            m[i] = math.sqrt(ti / kt) * inv
+        m[0] = math.sqrt(t0) * s
+        m[1] = math.sqrt(t1) * s
+        m[2] = math.sqrt(t2) * s
+        m[3] = math.sqrt(t3) * s
         a, c = self.a, self.c * self.ysign
-        self.achieved_thrust = t[0] + t[1] + t[2] + t[3]
+        self.achieved_thrust = t0 + t1 + t2 + t3
         at = self.achieved_tau
-        at[0] = a * (-t[0] + t[1] + t[2] - t[3])
-        at[1] = a * (t[0] - t[1] + t[2] - t[3])
-        at[2] = c * (t[0] + t[1] - t[2] - t[3])
+        at[0] = a * (-t0 + t1 + t2 - t3)
+        at[1] = a * (t0 - t1 + t2 - t3)
+        at[2] = c * (t0 + t1 - t2 - t3)
         out.sat_flags = flags
 
 

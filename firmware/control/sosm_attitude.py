@@ -129,19 +129,22 @@ class SosmAttitude:
         q0e = e[0] if e[0] > 1e-3 else 1e-3
         decay = math.exp(-self.k * (t - self.t0))
         S, S_q, S_r, gain, tau, sigma = self.S, self.S_q, self.S_r, self.gain, self.tau, self.sigma
+        k_d, gamma, s0, width, started = self.k_d, self.gamma, self.s0, self.boundary, self.started
+        tb0 = self.tbg[0]
+        # the three axes share t_b: one TBG evaluation per update (alpha -> 2 rho, §5.3)
+        rho2 = 2.0 * tb0.rho(t, 1.0 / q0e) if tb0.active(t) else -1.0
         for i in range(3):
-            tb = self.tbg[i]
-            a = 2.0 * tb.rho(t, 1.0 / q0e) if tb.active(t) else self.alpha[i]
+            a = rho2 if rho2 >= 0.0 else self.alpha[i]
             gain[i] = a
             s = (w[i] - w_d[i]) + a * e[i + 1]
             S[i] = s
-            if not self.started:
-                self.s0[i] = s
-            sq = s - self.s0[i] * decay
+            if not started:
+                s0[i] = s
+            sq = s - s0[i] * decay
             S_q[i] = sq
-            sr = sq + self.gamma[i] * sigma[i]
+            sr = sq + gamma[i] * sigma[i]
             S_r[i] = sr
-            tau[i] = -self.k_d[i] * sr
-            sigma[i] += dt * switch(sq, self.boundary)
+            tau[i] = -k_d[i] * sr
+            sigma[i] += dt * switch(sq, width)
         self.started = True
         return tau

@@ -135,30 +135,36 @@ class SosmPosition:
                 tb.start(t)
         decay = math.exp(-self.k * (t - self.t0))
         u, ud, sigma = self.u, self.u_dot, self.sigma
+        k_d, gamma, ff, s0 = self.k_d, self.gamma, self.force_ff, self.s0
+        acc, jerk, m_ff = self.acc_d, self.jerk_d, self.ff_mass
+        mode, width, started = self.udot_mode, self.boundary, self.started
+        tb0 = self.tbg[0]
+        # the three axes share t_b: one TBG evaluation per update
+        rho = tb0.rho(t) if tb0.active(t) else -1.0
         for i in range(3):
-            tb = self.tbg[i]
-            a = tb.rho(t) if tb.active(t) else self.alpha[i]
+            a = rho if rho >= 0.0 else self.alpha[i]
             self.gain[i] = a
             e = xi[i] - xi_d[i]
             self.xi_e[i] = e
-            s = (v[i] - v_d[i]) + a * e
-            if not self.started:
-                self.s0[i] = s
-            sq = s - self.s0[i] * decay
+            sv = (v[i] - v_d[i]) + a * e
+            if not started:
+                s0[i] = sv
+            sq = sv - s0[i] * decay
             self.S_q[i] = sq
-            sr = sq + self.gamma[i] * sigma[i]
+            sr = sq + gamma[i] * sigma[i]
             self.S_r[i] = sr
-            sg = switch(sq, self.boundary)
-            u[i] = self.k_d[i] * sr - self.force_ff[i] - self.ff_mass * self.acc_d[i]
-            if self.udot_mode == UDOT_PAPER:
-                ud[i] = self.k_d[i] * self.gamma[i] * sg
-            elif self.udot_mode == UDOT_EQUIVALENT:
+            sg = switch(sq, width)
+            kd = k_d[i]
+            u[i] = kd * sr - ff[i] - m_ff * acc[i]
+            if mode == UDOT_PAPER:
+                udi = kd * gamma[i] * sg
+            elif mode == UDOT_EQUIVALENT:
                 eq = self.sgn_eq
                 eq[i] += (sg - eq[i]) * (dt / (self.udot_tau + dt))
-                ud[i] = self.k_d[i] * self.gamma[i] * eq[i]
+                udi = kd * gamma[i] * eq[i]
             else:
-                ud[i] = 0.0
-            ud[i] -= self.ff_mass * self.jerk_d[i]
+                udi = 0.0
+            ud[i] = udi - m_ff * jerk[i]
             sigma[i] += dt * sg
         self.started = True
         self._attitude_from_u()

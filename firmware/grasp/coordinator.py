@@ -44,9 +44,9 @@ import numpy as np
 
 from firmware.grasp.grasp_map import (
     grasp_map,
-    inverse_grip_map,
     linkage_lengths,
     rank_and_smallest,
+    right_pinv,
     virtual_linkage,
 )
 
@@ -120,6 +120,7 @@ class GraspCoordinator:
         latched: list[bool],
         obj_target_ned: np.ndarray,
         c_body: np.ndarray,
+        with_ranks: bool = True,
     ) -> None:
         """One coordinator period. ``tips``/``tip_vels`` (N, 3) NED; ``c_body`` (N, 3) the latched
         points in the object frame (used for the inward normals)."""
@@ -132,10 +133,14 @@ class GraspCoordinator:
                 self.n_in[i] = (-c[0] / h, -c[1] / h, 0.0)
         R_o = quat_to_rot(self.q_o)
         grasped = not math.isinf(self.t_grasp)
+        if not grasped and not with_ranks:
+            return
+        # G_r at the current pose estimate, used for eq. 56 and for the stiffness law
+        G = grasp_map(tips, self.p_o, R_o)
+        Gp = right_pinv(G)
         if grasped:
             # eq. 56 integrated (object body twist from the fingertip velocities)
-            G = grasp_map(tips, self.p_o, R_o)
-            twist = np.linalg.pinv(G.T) @ tip_vels.reshape(-1)
+            twist = Gp.T @ tip_vels.reshape(-1)  # (G^T)^+ = (G^+)^T
             self.v_body, self.w_body = twist[:3], twist[3:]
             self.p_o = self.p_o + self.dt * (R_o @ self.v_body)
             wx, wy, wz = self.w_body * self.dt
@@ -149,21 +154,20 @@ class GraspCoordinator:
                     w * a - x * b - y * c_ - z * d, w * b + x * a + y * d - z * c_,
                     w * c_ - x * d + y * a + z * b, w * d + x * c_ - y * b + z * a])
                 self.q_o /= np.linalg.norm(self.q_o)
-            R_o = quat_to_rot(self.q_o)
-        G = grasp_map(tips, self.p_o, R_o)
         E = virtual_linkage(tips)
-        Qinv = inverse_grip_map(G, E)
-        rg, sg = rank_and_smallest(G)
-        re, se = rank_and_smallest(E)
-        rq, sq = rank_and_smallest(Qinv)
-        self.ranks = (rg, re, rq)
-        self.smallest = (sg, se, sq)
+        Qinv = np.hstack((Gp, E))  # eq. 55, = inverse_grip_map(G, E)
+        if with_ranks:
+            rg, sg = rank_and_smallest(G)
+            re, se = rank_and_smallest(E)
+            rq, sq = rank_and_smallest(Qinv)
+            self.ranks = (rg, re, rq)
+            self.smallest = (sg, se, sq)
         if not grasped:
             self.force_ff[:] = 0.0
             return
         F = self.planned_squeeze(t)
         f_sq = (F * self.n_in).reshape(-1)
-        self.t_sq = np.linalg.pinv(E) @ f_sq
+        self.t_sq = np.linalg.lstsq(E, f_sq, rcond=None)[0]
         eta_d = self.eta0 + self.t_sq / self.k_eta
         dx_r = np.concatenate((R_o.T @ (self.p_o - obj_target_ned), rotvec(R_o)))
         dx = np.concatenate((self.K_r @ dx_r, self.k_eta * (linkage_lengths(tips) - eta_d)))

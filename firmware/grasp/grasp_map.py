@@ -45,10 +45,17 @@ def grasp_map(
     omitted (the result does not depend on them, see the module docstring).
     """
     n = tips_ned.shape[0]
-    G = np.zeros((6, 3 * n))
+    G = np.empty((6, 3 * n))
     RoT = obj_rot.T
+    if contact_rots is None:
+        # R_rf = R_o^T, R_f = I: block i = [R_o^T ; p_i^ R_o^T]
+        P = (tips_ned - obj_pos_ned) @ obj_rot  # rows: p_i = R_o^T (tip_i - p_o)
+        for i in range(n):
+            G[0:3, 3 * i:3 * i + 3] = RoT
+            G[3:6, 3 * i:3 * i + 3] = skew(P[i]) @ RoT
+        return G
     for i in range(n):
-        Rf = np.eye(3) if contact_rots is None else contact_rots[i]
+        Rf = contact_rots[i]
         R_rf = RoT @ Rf
         p_rf = RoT @ (tips_ned[i] - obj_pos_ned)
         adT_B = np.vstack((R_rf, skew(p_rf) @ R_rf))  # wrench transform applied to B = [I 0]^T
@@ -56,29 +63,53 @@ def grasp_map(
     return G
 
 
+_PAIRS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cached (j, k, row indices of j, row indices of k) of the fingertip pairs."""
+    got = _PAIRS.get(n)
+    if got is None:
+        j, k = np.triu_indices(n, 1)
+        rj = (3 * j[:, None] + np.arange(3)).ravel()
+        rk = (3 * k[:, None] + np.arange(3)).ravel()
+        got = _PAIRS[n] = (j, k, rj, rk)
+    return got
+
+
 def virtual_linkage(tips_ned: np.ndarray) -> np.ndarray:
     """E (3N x N(N-1)/2) of eq. 54 (pairs in lexicographic order)."""
     n = tips_ned.shape[0]
-    pairs = [(j, k) for j in range(n) for k in range(j + 1, n)]
-    E = np.zeros((3 * n, len(pairs)))
-    for col, (j, k) in enumerate(pairs):
-        d = tips_ned[j] - tips_ned[k]
-        e = d / np.linalg.norm(d)
-        E[3 * j:3 * j + 3, col] = e
-        E[3 * k:3 * k + 3, col] = -e
+    j, k, rj, rk = _pairs(n)
+    d = tips_ned[j] - tips_ned[k]
+    e = (d / np.sqrt((d * d).sum(axis=1))[:, None]).ravel()
+    m = j.size
+    cols = np.repeat(np.arange(m), 3)
+    E = np.zeros((3 * n, m))
+    E[rj, cols] = e
+    E[rk, cols] = -e
     return E
 
 
 def linkage_lengths(tips_ned: np.ndarray) -> np.ndarray:
     """x_eta of eq. 50: the distances between every pair of fingertips, m."""
-    n = tips_ned.shape[0]
-    return np.array([np.linalg.norm(tips_ned[j] - tips_ned[k])
-                     for j in range(n) for k in range(j + 1, n)])
+    j, k, _, _ = _pairs(tips_ned.shape[0])
+    d = tips_ned[j] - tips_ned[k]
+    return np.sqrt((d * d).sum(axis=1))
+
+
+def right_pinv(G: np.ndarray) -> np.ndarray:
+    """Moore-Penrose pseudo-inverse of a wide matrix: ``G^T (G G^T)^-1`` when G has full row
+    rank (cheaper than an SVD), ``numpy.linalg.pinv`` otherwise."""
+    try:
+        return np.linalg.solve(G @ G.T, G).T
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(G)
 
 
 def inverse_grip_map(G: np.ndarray, E: np.ndarray) -> np.ndarray:
     """Q^-1 = [G_r^+ E] of eq. 55."""
-    return np.hstack((np.linalg.pinv(G), E))
+    return np.hstack((right_pinv(G), E))
 
 
 def rank_and_smallest(M: np.ndarray, rtol: float = 1e-9) -> tuple[int, float]:

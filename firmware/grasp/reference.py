@@ -80,7 +80,9 @@ class VehicleGraspReference:
 
     def fill(self, t: float, sp: Setpoint) -> None:
         a = self._a
-        self.approach.sample(t, a)
+        blending = t < self.t_latch + self.blend
+        if blending:
+            self.approach.sample(t, a)
         if t < self.t_latch:
             self._write(sp, a)
             return
