@@ -201,11 +201,22 @@ class McapLogger:
             "frames": "NED inertial, FRD body, quaternion scalar-first body->NED",
             **self._metadata,
         })
-        if self._params is not None:
-            self._write_params(0, [(d.name, self._params.get(d.name), d.type is int)
-                                   for d in self._params], snapshot=True)
-            self._params.subscribe(self._on_param_change)
         self._open(0)
+        if self._params is not None:
+            self._snapshot_params(self._params)
+
+    def attach_params(self, params: ParamTable) -> None:
+        """Log this parameter table: a snapshot now (or at :meth:`start`), then every change.
+
+        For a companion whose parameter service is created after the logger."""
+        self._params = params
+        if self._writer is not None:
+            self._snapshot_params(params)
+
+    def _snapshot_params(self, params: ParamTable) -> None:
+        self._write_params(self._now, [(d.name, params.get(d.name), d.type is int)
+                                       for d in params], snapshot=True)
+        params.subscribe(self._on_param_change)
 
     def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
         self._now = timestamp_ns
