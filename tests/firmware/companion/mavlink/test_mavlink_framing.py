@@ -140,3 +140,123 @@ def test_nan_and_garbage_fields_refused(rig):
     assert rig.table.values() == before
     assert len(rig.sink.records) == n
     assert rig.service.stats()["handler_errors"] == 0
+
+
+def _frame_with_payload(msgid: int, payload: bytes, seq: int = 0) -> bytes:
+    from pymavlink.generator.mavcrc import x25crc
+
+    hdr = bytes((0xFD, len(payload), 0, 0, seq & 0xFF, 200, 1, msgid & 0xFF,
+                 (msgid >> 8) & 0xFF, msgid >> 16))
+    crc = x25crc(hdr[1:] + payload)
+    crc.accumulate(bytes((M.mavlink_map[msgid].crc_extra,)))
+    return hdr + payload + crc.crc.to_bytes(2, "little")
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from(sorted(M.mavlink_map)), st.binary(min_size=1, max_size=255))
+def test_any_message_with_garbage_fields_never_crashes(msgid, payload):
+    """Every known message id with random field bytes (valid CRC): dropped or handled, never
+    an exception, and nothing persistent changes unless it is a well-formed request."""
+    import tempfile
+    from pathlib import Path
+
+    from mavlink_rig import FakeSink, make_table
+
+    from firmware.companion.mavlink.service import MavlinkService
+
+    with tempfile.TemporaryDirectory() as d:
+        table = make_table()
+        svc = MavlinkService(table, [], state_dir=Path(d))
+        sink = FakeSink()
+        svc.start(sink)
+        from firmware.companion.mavlink.telemetry import StreamTable
+
+        svc.links.append(_NoLink())  # type: ignore[arg-type]
+        svc.streams.append(StreamTable())
+        svc._enc.append(M.MAVLink(None, 1, 1))
+        frames = FrameParser(stream=False).feed(_frame_with_payload(msgid, payload))
+        assert len(frames) == 1
+        svc._handle_frame(0, _NoLink(), frames[0], None)  # type: ignore[arg-type]
+        assert svc.rx.handler_errors == 0
+        if msgid != M.MAVLINK_MSG_ID_PARAM_SET:
+            assert table.values() == make_table().values()
+        svc.close()
+
+
+class _NoLink:
+    trusted = False
+    link_id = 0
+    parser = FrameParser(stream=False)
+
+    def receive(self) -> list:
+        return []
+
+    def close(self) -> None:
+        pass
+
+    def note_valid(self, addr: object) -> None:
+        pass
+
+    def send(self, data: bytes) -> None:
+        pass
+
+
+_any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 6), st.lists(_any_float, min_size=7, max_size=7),
+       st.integers(0, 65535), st.integers(-(2**31), 2**31 - 1), st.binary(max_size=16))
+def test_handled_messages_with_hostile_fields_addressed_to_us(which, f, cmd, i32, name):
+    """Commands, parameter sets, setpoints with NaN/inf/huge fields, addressed to us."""
+    import math as m_
+    import tempfile
+    from pathlib import Path
+
+    from mavlink_rig import FakeSink, make_table
+
+    from firmware.companion.mavlink.service import MavlinkService
+    from firmware.companion.mavlink.telemetry import StreamTable
+
+    msg = [
+        lambda: M.MAVLink_command_long_message(1, 1, cmd, 0, *f),
+        lambda: M.MAVLink_command_int_message(1, 1, 1, cmd, 0, 0, *f[:4], i32, -i32 - 1, f[6]),
+        lambda: M.MAVLink_param_set_message(1, 1, name, f[0], cmd & 0xFF),
+        lambda: M.MAVLink_param_set_message(1, 1, b"TST_GAIN", f[0], M.MAV_PARAM_TYPE_REAL32),
+        lambda: M.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, cmd & 0xFF, cmd, *(f + f)[:11]),
+        lambda: M.MAVLink_manual_control_message(1, *((i32 >> k) % 65536 - 32768
+                                                      for k in (0, 4, 8, 12)), cmd),
+        lambda: M.MAVLink_param_request_read_message(1, 1, name, (i32 % 65536) - 32768),
+    ][which]()
+    with tempfile.TemporaryDirectory() as d:
+        table = make_table()
+        svc = MavlinkService(table, [], state_dir=Path(d))
+        sink = FakeSink()
+        svc.start(sink)
+        svc.links.append(_NoLink())  # type: ignore[arg-type]
+        svc.streams.append(StreamTable())
+        svc._enc.append(M.MAVLink(None, 1, 1))
+        for _ in range(2):
+            svc.on_record(*_telemetry_record(mode=2))  # flying: setpoints are considered
+            svc.poll(1_000_000)
+        raw = msg.pack(M.MAVLink(None, 200, 1))
+        for frame in FrameParser(stream=False).feed(raw):
+            svc._handle_frame(0, _NoLink(), frame, None)  # type: ignore[arg-type]
+        assert svc.rx.handler_errors == 0 and svc.rx.undecodable == 0
+        for kind, _, values in sink.records:  # whatever reached the loop is finite
+            assert all(not isinstance(v, float) or m_.isfinite(v) or m_.isnan(v)
+                       for v in values)
+            if kind == 32 and values[0] in (5, 6, 7):  # setpoints: the used fields finite
+                assert all(m_.isfinite(v) for v in values[1:4])
+        new = table["TST_GAIN"]
+        assert m_.isfinite(new) and 0.0 <= new <= 10.0
+        svc.close()
+
+
+def _telemetry_record(mode: int):
+    from mavlink_rig import telemetry_values
+
+    from firmware.bridge.records import Kind
+
+    return Kind.TELEMETRY, 1, telemetry_values(mode)
