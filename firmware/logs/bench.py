@@ -27,6 +27,8 @@ import os
 import shutil
 import tempfile
 import time
+from dataclasses import dataclass, field
+from typing import Any
 
 from firmware.companion.logger import McapLogger
 from firmware.logs.synthetic import RATE_HZ, SyntheticFlight
@@ -56,7 +58,7 @@ class _TimedLogger(McapLogger):
             self.max_poll_s = dt
 
 
-def _run(services: list, seconds: float) -> tuple[float, float, int]:
+def _run(services: list[Any], seconds: float) -> tuple[float, float, int]:
     fl = SyntheticFlight(services)
     fl.start()
     c0, w0 = time.process_time(), time.perf_counter()
@@ -79,7 +81,8 @@ def _percentiles(hist: list[int]) -> dict[str, float]:
     return out
 
 
-def _rt_block(seconds: float, with_logger: bool, tmp: str, k: int) -> tuple[dict, float]:
+def _rt_block(seconds: float, with_logger: bool, tmp: str, k: int
+              ) -> tuple[dict[str, Any], float]:
     from firmware.bridge import shm
     from firmware.rt.launcher import run_pair, unique_shm_name
 
@@ -102,44 +105,58 @@ def _rt_block(seconds: float, with_logger: bool, tmp: str, k: int) -> tuple[dict
         return json.load(f), cpu
 
 
+@dataclass(slots=True)
+class _Condition:
+    """Merged results of the real-time blocks of one condition (with or without logger)."""
+
+    lat: list[int] = field(default_factory=list)
+    exec: list[int] = field(default_factory=list)
+    max_us: float = 0.0
+    missed: int = 0
+    overruns: int = 0
+    ticks: int = 0
+    cpu_s: float = 0.0
+    errors: list[str] = field(default_factory=list)
+
+    def add(self, st: dict[str, Any], cpu_s: float) -> None:
+        for hist, src in ((self.lat, "latency_hist_1us"), (self.exec, "exec_hist_1us")):
+            h = st.get(src) or []
+            if len(hist) < len(h):
+                hist.extend([0] * (len(h) - len(hist)))
+            for i, c in enumerate(h):
+                hist[i] += c
+        self.max_us = max(self.max_us, float(st["latency_us"]["max"]))
+        self.missed += int(st.get("missed", 0))
+        self.overruns += int(st.get("overruns", 0))
+        self.ticks += int(st.get("ticks", 0))
+        self.cpu_s += cpu_s
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "ticks": self.ticks,
+            "latency_us": {**_percentiles(self.lat), "max": round(self.max_us, 1)},
+            "exec_us": _percentiles(self.exec) if self.exec else None,
+            "missed": self.missed, "overruns": self.overruns,
+            "companion_cpu_share": round(self.cpu_s / max(1e-9, self.ticks / RATE_HZ), 4),
+            "failed_blocks": self.errors,
+        }
+
+
 def _rt_check(total: float, block: float, tmp: str) -> dict[str, object]:
-    res: dict[str, dict] = {}
     n_blocks = max(1, round(total / block))
-    acc = {False: {"lat": [], "exec": [], "max": 0.0, "missed": 0, "overruns": 0,
-                   "ticks": 0, "cpu": 0.0},
-           True: {"lat": [], "exec": [], "max": 0.0, "missed": 0, "overruns": 0,
-                  "ticks": 0, "cpu": 0.0}}
+    without, with_ = _Condition(), _Condition()
     k = 0
     for _ in range(n_blocks):
-        for with_logger in (False, True):
-            a = acc[with_logger]
+        for with_logger, cond in ((False, without), (True, with_)):
             k += 1
             try:
                 st, cpu = _rt_block(block, with_logger, tmp, k)
             except Exception as exc:  # noqa: BLE001 - a failed block is reported, not fatal
-                a.setdefault("errors", []).append(f"{type(exc).__name__}: {exc}")
+                cond.errors.append(f"{type(exc).__name__}: {exc}")
                 continue
-            for key, src in (("lat", "latency_hist_1us"), ("exec", "exec_hist_1us")):
-                h = st.get(src) or []
-                if len(a[key]) < len(h):
-                    a[key].extend([0] * (len(h) - len(a[key])))
-                for i, c in enumerate(h):
-                    a[key][i] += c
-            a["max"] = max(a["max"], float(st["latency_us"]["max"]))
-            a["missed"] += int(st.get("missed", 0))
-            a["overruns"] += int(st.get("overruns", 0))
-            a["ticks"] += int(st.get("ticks", 0))
-            a["cpu"] += cpu
-    for with_logger, a in acc.items():
-        res["with_logger" if with_logger else "without_logger"] = {
-            "ticks": a["ticks"],
-            "latency_us": {**_percentiles(a["lat"]), "max": round(a["max"], 1)},
-            "exec_us": _percentiles(a["exec"]) if a["exec"] else None,
-            "missed": a["missed"], "overruns": a["overruns"],
-            "companion_cpu_share": round(a["cpu"] / max(1e-9, a["ticks"] / RATE_HZ), 4),
-            "failed_blocks": a.get("errors", []),
-        }
-    return {"seconds_per_condition": block * n_blocks, "block_s": block, **res}
+            cond.add(st, cpu)
+    return {"seconds_per_condition": block * n_blocks, "block_s": block,
+            "without_logger": without.summary(), "with_logger": with_.summary()}
 
 
 def run(args: argparse.Namespace) -> dict[str, object]:
