@@ -36,3 +36,8 @@ check-armhf:
 .PHONY: bench-log
 bench-log: $(STAMP)
 	$(BIN)/mcr bench log --duration 60 --json
+
+# Real-time loop timing against cyclictest (issue 3): needs root (SCHED_FIFO) and rt-tests.
+.PHONY: bench-timing
+bench-timing: $(STAMP)
+	$(BIN)/mcr bench timing --rate 500 --duration 30 --json
