@@ -65,8 +65,10 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,  # the loop's timing statistics
 }
-"""Default stream rates in Hz (simulated time in SIL). About 3.3 kB/s unsigned, 4.1 kB/s
-signed: within a 57600-baud radio's 5.7 kB/s."""
+"""Default stream rates in Hz (simulated time in SIL): about 69 messages/s. Measured with a
+synthetic feed (MAVLink 2 trims trailing zero bytes, so real data is a little larger):
+2.2 kB/s unsigned, 3.1 kB/s signed; the untrimmed upper bound is about 3.3 / 4.2 kB/s, within
+the 5.7 kB/s of a 57600-baud radio (8N1)."""
 
 MAV_TYPES = {
     "coaxial": M.MAV_TYPE_COAXIAL,
