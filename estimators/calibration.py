@@ -241,6 +241,13 @@ def fit_mag_ellipsoid(
         raise CalibrationError("magnetometer fit needs at least 30 samples of (x, y, z)")
     if not np.all(np.isfinite(x)):
         raise CalibrationError("magnetometer fit: non-finite samples in the recording")
+    # Coverage: a recording over the whole sphere has a sample covariance with three similar
+    # eigenvalues (R^2/3 each); rotations about one axis leave one of them at the noise floor.
+    ev = np.linalg.eigvalsh(np.cov(x.T))
+    if ev[0] < 0.05 * ev[2]:
+        raise CalibrationError(
+            "magnetometer fit: rotation recording too narrow (rotate about all three axes)"
+        )
     scale = float(np.max(np.abs(x))) or 1.0
     xs = x / scale  # conditioning
     X, Y, Z = xs[:, 0], xs[:, 1], xs[:, 2]

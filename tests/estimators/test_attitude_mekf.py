@@ -48,8 +48,8 @@ def test_converges_from_a_wrong_start_and_estimates_gyro_bias():
 
 
 def test_accelerometer_gated_under_hard_acceleration():
-    """A sustained 0.7 g forward acceleration (|f| = 1.22 g) must not tilt the estimate (the gravity update
-    is skipped, not fused as a tilted gravity)."""
+    """A sustained 0.7 g forward acceleration (|f| = 1.22 g) must not tilt the estimate (the
+    gravity update is skipped, not fused as a tilted gravity)."""
     q = quat_from_euler(0.0, 0.0, 0.0)
     f = AttitudeMekf(declination_rad=DECL)
     f.initialise(0.0, 0.0, -G, quat_rotate_inverse(*q, *FIELD_NED), bias_std=0.001)

@@ -99,9 +99,6 @@ def test_timestamp_not_advancing_rejected_and_dt_step_clamped():
 def test_arming_refused_while_moving_and_until_gyro_calibrated():
     est = _est()
     # carried around: 0.5 rad/s oscillating rates for 3 s
-    def wobble(t):
-        return (0.0, 0.0, 0.0)
-
     gen = still_stream(0.0, 0.0, 0.0, 3.0)
     calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro}
     for kind, s in gen:
