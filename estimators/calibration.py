@@ -278,7 +278,7 @@ def fit_mag_ellipsoid(
     res = np.linalg.norm(cal, axis=1) - F
     return MagCalibration(
         (float(o_g[0]), float(o_g[1]), float(o_g[2])),
-        tuple(tuple(float(W[i, j]) for j in range(3)) for i in range(3)),
+        tuple((float(W[i, 0]), float(W[i, 1]), float(W[i, 2])) for i in range(3)),
         float(F),
         float(np.sqrt(np.mean(res * res))),
     )
