@@ -13,7 +13,7 @@ from collections.abc import Callable
 from time import perf_counter_ns
 from typing import Any
 
-from hal.drivers.health import DeviceHealth, HealthFlag
+from hal.drivers.health import HF, DeviceHealth
 from hal.errors import BusError
 from hal.interfaces import Clock
 from hal.types import Health
@@ -70,7 +70,7 @@ class BusDriver:
         h = self.h
         h.recoveries += 1
         h.consecutive_failures = 0
-        h.set(HealthFlag.FAILED, False)
+        h.set(HF.FAILED, False)
         self.failed_at_ns = 0
 
     def health(self) -> Health:

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hal.drivers.health import DeviceHealth, HealthFlag
+from hal.drivers.health import HF, DeviceHealth
 from hal.errors import HalError
 from hal.interfaces import Clock
 from hal.types import EscStatus, Health
@@ -281,7 +281,7 @@ class DroneCanEscs:
         self.status_timeout_ns = int(status_timeout_s * 1e9)
         self.max_rx = max_rx_per_tick
         self.h = DeviceHealth(name, fail_after=50)
-        self.h.set(HealthFlag.STARTING, False)
+        self.h.set(HF.STARTING, False)
         self.rx: dict[int, Reassembler] = {}
         self.by_esc_index = {c.esc_index: i for i, c in enumerate(self.channels)}
         self.latest: list[EscStatus | None] = [None] * len(self.channels)
@@ -363,7 +363,7 @@ class DroneCanEscs:
             for t in self.last_seen_ns:
                 if now - t > self.status_timeout_ns:
                     stale = True
-        h.set(HealthFlag.STALE, stale)
+        h.set(HF.STALE, stale)
 
     def _on_status(self, src: int, payload: bytes) -> None:
         try:

@@ -34,10 +34,26 @@ class HealthFlag(IntFlag):
     STALE = 1 << 8  # no new data for longer than expected
 
 
-_DEGRADING = (
+class HF:
+    """The flags as plain ints: IntFlag arithmetic costs microseconds in the hot path."""
+
+    NONE = 0
+    STARTING = int(HealthFlag.STARTING)
+    BUS_ERROR = int(HealthFlag.BUS_ERROR)
+    FAILED = int(HealthFlag.FAILED)
+    IDENTITY = int(HealthFlag.IDENTITY)
+    STUCK = int(HealthFlag.STUCK)
+    OUT_OF_RANGE = int(HealthFlag.OUT_OF_RANGE)
+    FIFO_OVERFLOW = int(HealthFlag.FIFO_OVERFLOW)
+    CONFIG_DRIFT = int(HealthFlag.CONFIG_DRIFT)
+    STALE = int(HealthFlag.STALE)
+
+
+_DEGRADING = int(
     HealthFlag.BUS_ERROR | HealthFlag.STUCK | HealthFlag.OUT_OF_RANGE | HealthFlag.FIFO_OVERFLOW
     | HealthFlag.CONFIG_DRIFT | HealthFlag.STALE | HealthFlag.STARTING
 )
+_FAILING = int(HealthFlag.FAILED | HealthFlag.IDENTITY)
 
 
 class DeviceHealth:
@@ -56,7 +72,7 @@ class DeviceHealth:
         self, name: str, max_attempts: int = 3, budget_ns: int = 400_000, fail_after: int = 5
     ) -> None:
         self.name = name
-        self.flags = HealthFlag.STARTING
+        self.flags: int = HF.STARTING
         self.max_attempts = max_attempts
         self.budget_ns = budget_ns
         self.fail_after = fail_after
@@ -93,25 +109,25 @@ class DeviceHealth:
         self.transactions += 1
         self.consecutive_failures = 0
         if retried:
-            self.flags |= HealthFlag.BUS_ERROR
+            self.flags |= HF.BUS_ERROR
             self.clean_ops = 0
-        elif self.flags & HealthFlag.BUS_ERROR:
+        elif self.flags & HF.BUS_ERROR:
             self.clean_ops += 1
             if self.clean_ops >= self.CLEAR_AFTER:
-                self.flags &= ~HealthFlag.BUS_ERROR
+                self.flags &= ~HF.BUS_ERROR
 
     def op_failed(self) -> bool:
         """An operation failed after its retries; True when the device is now FAILED."""
         self.failures += 1
         self.consecutive_failures += 1
-        self.flags |= HealthFlag.BUS_ERROR
+        self.flags |= HF.BUS_ERROR
         self.clean_ops = 0
-        if self.consecutive_failures >= self.fail_after and not self.flags & HealthFlag.FAILED:
-            self.flags |= HealthFlag.FAILED
+        if self.consecutive_failures >= self.fail_after and not self.flags & HF.FAILED:
+            self.flags |= HF.FAILED
             return True
-        return bool(self.flags & HealthFlag.FAILED)
+        return bool(self.flags & HF.FAILED)
 
-    def set(self, flag: HealthFlag, on: bool) -> None:
+    def set(self, flag: int, on: bool) -> None:
         if on:
             self.flags |= flag
         elif self.flags & flag:
@@ -119,7 +135,7 @@ class DeviceHealth:
 
     def state(self) -> Health:
         f = self.flags
-        if f & (HealthFlag.FAILED | HealthFlag.IDENTITY):
+        if f & _FAILING:
             return Health.FAILED
         if f & _DEGRADING:
             return Health.DEGRADED

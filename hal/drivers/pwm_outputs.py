@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from hal.drivers.health import DeviceHealth, HealthFlag
+from hal.drivers.health import HF, DeviceHealth
 from hal.drivers.nxp.pca9685 import Pca9685
 from hal.errors import BusError, HalError
 from hal.interfaces import Clock
@@ -151,7 +151,7 @@ class _Bank:
     def __init__(self, name: str, chips: Sequence[Pca9685], missing: int = 0) -> None:
         """``missing``: configured channels that could not be opened (DEGRADED; all: FAILED)."""
         self.h = DeviceHealth(name, fail_after=50)
-        self.h.set(HealthFlag.STARTING, False)
+        self.h.set(HF.STARTING, False)
         self.chips = tuple(chips)
         self.missing = missing
 
@@ -182,7 +182,13 @@ class _Bank:
 
 
 class ServoBank(_Bank):
-    """:class:`hal.interfaces.ServoOutputs` over pulse channels."""
+    """:class:`hal.interfaces.ServoOutputs` over pulse channels.
+
+    With a ``clock``, the channels are written at most once per servo frame (1 / the
+    fastest channel's rate): a 50 Hz servo takes one pulse width per 20 ms whatever the loop
+    rate, and on a PCA9685 each write is a ~225 us I2C transfer that would otherwise be
+    repeated every 2 ms tick for nothing. ``pulses`` always holds the latest command.
+    """
 
     def __init__(
         self,
@@ -190,20 +196,33 @@ class ServoBank(_Bank):
         chips: Sequence[Pca9685] = (),
         name: str = "servos",
         missing: int = 0,
+        clock: Clock | None = None,
     ) -> None:
         super().__init__(name, chips, missing)
         self.channels = tuple(channels)
         self.pulses = [c.safe_us for c, _ in self.channels]
+        self.clock = clock
+        rate = max((c.rate_hz for c, _ in self.channels), default=50.0)
+        self.frame_ns = int(1e9 / rate)
+        self.next_write_ns = 0
 
     def write(self, deflections_rad: Sequence[float]) -> None:
         n = len(deflections_rad)
         pulses = self.pulses
+        due = True
+        if self.clock is not None:
+            now = self.clock.monotonic_ns()
+            due = now >= self.next_write_ns
+            if due:
+                self.next_write_ns = now + self.frame_ns
         for i, (cfg, ch) in enumerate(self.channels):
             idx = cfg.index
             p = cfg.pulse_us(deflections_rad[idx] if idx < n else 0.0)
             pulses[i] = p
-            self._set(ch, p)
-        self._flush()
+            if due:
+                self._set(ch, p)
+        if due:
+            self._flush()
 
     def safe(self) -> None:
         for i, (cfg, ch) in enumerate(self.channels):
@@ -230,14 +249,14 @@ class EscBank(_Bank):
         self.arm_until_ns = clock.monotonic_ns() + int(arm_time_s * 1e9)
         self.pulses = [c.stop_us for c, _ in self.channels]
         if arm_time_s > 0:
-            self.h.set(HealthFlag.STARTING, True)
+            self.h.set(HF.STARTING, True)
 
     def write(self, throttle: Sequence[float], armed: bool) -> None:
-        if self.h.flags & HealthFlag.STARTING:
+        if self.h.flags & HF.STARTING:
             if self.clock.monotonic_ns() < self.arm_until_ns:
                 armed = False  # still in the ESCs' arming window: stop pulse
             else:
-                self.h.set(HealthFlag.STARTING, False)
+                self.h.set(HF.STARTING, False)
         n = len(throttle)
         pulses = self.pulses
         for i, (cfg, ch) in enumerate(self.channels):

@@ -237,7 +237,7 @@ class LinuxBoard:
 
     def bring_up(self, timeout_s: float = 3.0, wait: Callable[[float], None] = time.sleep) -> None:
         """Run the sensors' start-up state machines until each runs or has failed."""
-        from hal.drivers.health import HealthFlag
+        from hal.drivers.health import HF
 
         drivers = [e for e in self.devices if e.driver is not None and e.kind in ("imu", "baro")]
         t_end = time.monotonic() + timeout_s
@@ -250,18 +250,18 @@ class LinuxBoard:
                 if e.kind == "imu":
                     d.read_imu()
                     d.read_mag()
-                    if d.h.flags & (HealthFlag.FAILED | HealthFlag.IDENTITY):
+                    if d.h.flags & (HF.FAILED | HF.IDENTITY):
                         continue
-                    if d.h.flags & HealthFlag.STARTING or (
-                        d.cfg.mag and d.mag_h.flags & HealthFlag.STARTING
-                        and not d.mag_h.flags & HealthFlag.IDENTITY
+                    if d.h.flags & HF.STARTING or (
+                        d.cfg.mag and d.mag_h.flags & HF.STARTING
+                        and not d.mag_h.flags & HF.IDENTITY
                     ):
                         pending = True
                 else:
                     d.read()
-                    if d.h.flags & (HealthFlag.FAILED | HealthFlag.IDENTITY):
+                    if d.h.flags & (HF.FAILED | HF.IDENTITY):
                         continue
-                    if d.h.flags & HealthFlag.STARTING:
+                    if d.h.flags & HF.STARTING:
                         pending = True
             if not pending:
                 return
@@ -276,13 +276,13 @@ class LinuxBoard:
         if entry.driver is None:
             raise HalError(f"imu {entry.name}: {entry.error}")
         d = entry.driver
-        from hal.drivers.health import HealthFlag
+        from hal.drivers.health import HF
 
-        if d.h.flags & HealthFlag.IDENTITY:
+        if d.h.flags & HF.IDENTITY:
             raise DeviceIdentityError(
                 f"imu {entry.name} on {entry.where}: {d.h.last_error}; refusing to start"
             )
-        if d.h.flags & (HealthFlag.FAILED | HealthFlag.STARTING):
+        if d.h.flags & (HF.FAILED | HF.STARTING):
             why = d.h.last_error or "start-up did not finish"
             raise HalError(f"imu {entry.name} on {entry.where}: not answering ({why})")
 
@@ -391,7 +391,8 @@ class LinuxBoard:
                 errors.append(f"{o['_where']}: {exc}")
         if b.servos:
             self.servos = ServoBank(servo_channels, chips, name="servos",
-                                    missing=len(b.servos) - len(servo_channels))
+                                    missing=len(b.servos) - len(servo_channels),
+                                    clock=self.clock)
             self.devices.append(DeviceEntry("servos", "servos", "pwm", "", self.servos))
         self.devices.append(DeviceEntry("escs", "escs", "esc", "", self.escs,
                                         "" if self.escs is not None else "; ".join(errors)))

@@ -43,9 +43,10 @@ class SpiBus:
 
     def transfer(self, data: bytes | bytearray) -> bytes:
         try:
-            return bytes(self._dev.transfer(data))
+            out = self._dev.transfer(data)
         except OSError as exc:
             raise bus_error(exc, f"{self.path} transfer") from None
+        return out if type(out) is bytes else bytes(out)
 
     def close(self) -> None:
         try:
@@ -57,7 +58,7 @@ class SpiBus:
 class SpiRegisters:
     """Register access over SPI: first byte ``reg | read_flag`` (MPU-9250: bit 7 = read)."""
 
-    __slots__ = ("bus", "read_flag", "label", "read_hz", "write_hz", "_tx")
+    __slots__ = ("bus", "read_flag", "label", "read_hz", "write_hz", "_frames")
 
     def __init__(
         self, bus: SpiBus, read_hz: int, write_hz: int, read_flag: int = 0x80
@@ -67,7 +68,7 @@ class SpiRegisters:
         self.read_hz = read_hz
         self.write_hz = write_hz
         self.label = bus.path
-        self._tx = [bytes(n + 1) for n in range(65)]  # zero-filled frames, reused
+        self._frames: dict[int, bytes] = {}  # (reg << 16 | n) -> read frame, built once
 
     def read(self, reg: int, n: int) -> bytes:
         return self.read_at(reg, n, self.read_hz)
@@ -77,10 +78,16 @@ class SpiRegisters:
         return self.read_at(reg, n, self.write_hz)
 
     def read_at(self, reg: int, n: int, hz: int) -> bytes:
-        self.bus.set_speed(hz)
-        tx = bytearray(self._tx[n]) if n <= 64 else bytearray(n + 1)
-        tx[0] = reg | self.read_flag
-        return self.bus.transfer(tx)[1:]
+        bus = self.bus
+        if hz != bus.speed_hz:
+            bus.set_speed(hz)
+        key = (reg << 16) | n
+        tx = self._frames.get(key)
+        if tx is None:
+            if len(self._frames) > 256:
+                self._frames.clear()
+            tx = self._frames[key] = bytes((reg | self.read_flag,)) + bytes(n)
+        return bus.transfer(tx)[1:]
 
     def write(self, reg: int, value: int) -> None:
         self.bus.set_speed(self.write_hz)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from hal.drivers.base import FAIL, BusDriver
-from hal.drivers.health import DeviceHealth, HealthFlag
+from hal.drivers.health import HF, DeviceHealth
 from hal.drivers.invensense import ak8963 as ak
 from hal.drivers.mounting import ImuMounting, Mounting
 from hal.errors import BusError, HalError
@@ -164,7 +164,7 @@ class Mpu9250:
         self.h = self._bus.h
         self.mag_h = DeviceHealth(name + ".ak8963")
         if not cfg.mag:
-            self.mag_h.flags = HealthFlag.NONE
+            self.mag_h.flags = HF.NONE
         self.gyro_scale = DEG / GYRO_LSB_PER_DPS[cfg.gyro_range_dps]
         self.accel_scale = G / ACCEL_LSB_PER_G[cfg.accel_range_g]
         self.period_ns = 1_000_000_000 // cfg.sample_rate_hz
@@ -231,7 +231,7 @@ class Mpu9250:
         self.state = _FAILED
         if self.cfg.mag:
             self.mag_state = _MAG_FAILED
-            self.mag_h.set(HealthFlag.FAILED, True)
+            self.mag_h.set(HF.FAILED, True)
 
     # --- start-up state machine ----------------------------------------------------------
     def step(self) -> bool:
@@ -255,12 +255,12 @@ class Mpu9250:
             self.who_am_i = d[0]
             if d[0] != WHO_AM_I_VALUE:
                 h.identity_errors += 1
-                h.set(HealthFlag.IDENTITY, True)
+                h.set(HF.IDENTITY, True)
                 h.last_error = f"WHO_AM_I 0x{d[0]:02x}, expected 0x{WHO_AM_I_VALUE:02x}"
                 self.state = _FAILED
                 self._bus.failed_at_ns = now or 1
                 return False
-            h.set(HealthFlag.IDENTITY, False)
+            h.set(HF.IDENTITY, False)
             if self._wr(PWR_MGMT_1, 0x80):  # H_RESET
                 self.state = _RESET_WAIT
                 self.deadline_ns = now + 100_000_000
@@ -290,7 +290,7 @@ class Mpu9250:
                 self.config_attempts += 1
                 h.last_error = "configuration did not read back"
                 if self.config_attempts >= 3:
-                    h.set(HealthFlag.FAILED, True)
+                    h.set(HF.FAILED, True)
                     self._bus.failed_at_ns = now or 1
                     self._on_failed()
                 return False
@@ -299,7 +299,7 @@ class Mpu9250:
             self.empty_since_ns = 0
             self.last_sample_ns = now
             self.same_since_ns = now
-            h.set(HealthFlag.STARTING, False)
+            h.set(HF.STARTING, False)
             return True
         return False
 
@@ -315,12 +315,12 @@ class Mpu9250:
         self.config_attempts = 0
         self.empty_since_ns = 0
         self._drop_mag_table()
-        self.h.set(HealthFlag.STARTING, True)
+        self.h.set(HF.STARTING, True)
         if self.cfg.mag:
             self.mag_state = _MAG_STEP
             self.mag_step = 0
-            self.mag_h.set(HealthFlag.FAILED, False)
-            self.mag_h.set(HealthFlag.STARTING, True)
+            self.mag_h.set(HF.FAILED, False)
+            self.mag_h.set(HF.STARTING, True)
 
     def _reset_fifo(self) -> None:
         if self.cfg.mode == "fifo":
@@ -337,13 +337,13 @@ class Mpu9250:
             return
         if d[0] & mask != val & mask:
             self.h.config_fixes += 1
-            self.h.set(HealthFlag.CONFIG_DRIFT, True)
+            self.h.set(HF.CONFIG_DRIFT, True)
             self.h.last_error = f"register 0x{reg:02x} read 0x{d[0]:02x}, re-applied 0x{val:02x}"
             self._wr(reg, val)
             if reg in (PWR_MGMT_1, USER_CTRL, FIFO_EN):
                 self._reset_fifo()
         elif i == len(tbl) - 1:
-            self.h.set(HealthFlag.CONFIG_DRIFT, False)  # a clean pass over the whole table
+            self.h.set(HF.CONFIG_DRIFT, False)  # a clean pass over the whole table
 
     # --- data ----------------------------------------------------------------------------
     def read_imu(self) -> ImuSample | None:
@@ -365,12 +365,12 @@ class Mpu9250:
             self.empty_since_ns = now  # first read without data (a stalled loop is not this)
         elif now - self.empty_since_ns > 20 * self.period_ns:
             h = self.h
-            h.set(HealthFlag.STALE, True)
+            h.set(HF.STALE, True)
             if now - self.empty_since_ns > self.cfg.stale_fail_s * 1e9:
                 # answering the bus (SPI never NAKs) but producing nothing: a chip that is
                 # gone reads all ones; treat as not answering, re-probe from now on
                 h.last_error = f"no samples for {(now - self.empty_since_ns) * 1e-9:.2f} s"
-                h.set(HealthFlag.FAILED, True)
+                h.set(HF.FAILED, True)
                 self._bus.failed_at_ns = now or 1
                 self._on_failed()
                 self.empty_since_ns = 0
@@ -387,7 +387,7 @@ class Mpu9250:
         if count % FRAME or count > FRAME * self.cfg.max_fifo_frames:
             # overflowed (>= 512 wraps frames) or fell behind: drop the lot, start aligned
             h.fifo_overflows += 1
-            h.set(HealthFlag.FIFO_OVERFLOW, True)
+            h.set(HF.FIFO_OVERFLOW, True)
             self._reset_fifo()
             return None
         buf = self._rd(FIFO_R_W, count)
@@ -407,12 +407,9 @@ class Mpu9250:
             sgx += gx
             sgy += gy
             sgz += gz
-            if not sat and (
-                ax in (32767, -32768) or ay in (32767, -32768) or az in (32767, -32768)
-                or gx in (32767, -32768) or gy in (32767, -32768) or gz in (32767, -32768)
-            ):
+            if 32767 in frame or -32768 in frame:  # a saturated axis (temp cannot get there)
                 sat = True
-        h.set(HealthFlag.FIFO_OVERFLOW, False)
+        h.set(HF.FIFO_OVERFLOW, False)
         t_ns = now - (n * self.period_ns) // 2
         return self._emit(
             t_ns, now, frame, sat, sgx / n, sgy / n, sgz / n, sax / n, say / n, saz / n, st / n
@@ -424,7 +421,7 @@ class Mpu9250:
             return None
         frame = _FRAME.unpack_from(d, 1)
         ax, ay, az, t, gx, gy, gz = frame
-        sat = any(v in (32767, -32768) for v in (ax, ay, az, gx, gy, gz))
+        sat = 32767 in frame or -32768 in frame
         return self._emit(now - self.period_ns // 2, now, frame, sat, gx, gy, gz, ax, ay, az, t)
 
     def _emit(
@@ -434,19 +431,19 @@ class Mpu9250:
         h = self.h
         h.samples += 1
         self.last_sample_ns = now
-        h.set(HealthFlag.STALE, False)
+        h.set(HF.STALE, False)
         lf = self.last_frame
         if (
             lf is not None and frame[0] == lf[0] and frame[1] == lf[1] and frame[2] == lf[2]
             and frame[4] == lf[4] and frame[5] == lf[5] and frame[6] == lf[6]
         ):
             if now - self.same_since_ns > self.cfg.stuck_window_s * 1e9:
-                if not h.flags & HealthFlag.STUCK:
+                if not h.flags & HF.STUCK:
                     h.stuck_events += 1
-                h.set(HealthFlag.STUCK, True)
+                h.set(HF.STUCK, True)
         else:
             self.same_since_ns = now
-            h.set(HealthFlag.STUCK, False)
+            h.set(HF.STUCK, False)
         self.last_frame = frame
         temp_c = t / TEMP_LSB_PER_C + TEMP_OFFSET_C
         if not -40.0 <= temp_c <= 85.0:  # PS table 4: operating range
@@ -454,7 +451,7 @@ class Mpu9250:
         if sat and not self.saturated:
             h.range_events += 1
         self.saturated = sat
-        h.set(HealthFlag.OUT_OF_RANGE, sat)
+        h.set(HF.OUT_OF_RANGE, sat)
         gs, as_ = self.gyro_scale, self.accel_scale
         return self.mounting.imu_sample(
             t_ns, self.device_id, gx * gs, gy * gs, gz * gs, ax * as_, ay * as_, az * as_, temp_c
@@ -513,11 +510,11 @@ class Mpu9250:
             self.mag_who_am_i = data[0]
             if data[0] != ak.WIA_VALUE:
                 mh.identity_errors += 1
-                mh.set(HealthFlag.IDENTITY, True)
+                mh.set(HF.IDENTITY, True)
                 mh.last_error = f"AK8963 WIA 0x{data[0]:02x}, expected 0x{ak.WIA_VALUE:02x}"
                 self.mag_state = _MAG_FAILED
                 return
-            mh.set(HealthFlag.IDENTITY, False)
+            mh.set(HF.IDENTITY, False)
         elif reg == ak.ASAX and kind == "r":
             self.mag_asa = (ak.asa_factor(data[0]), ak.asa_factor(data[1]), ak.asa_factor(data[2]))
         self.mag_step += 1
@@ -548,7 +545,7 @@ class Mpu9250:
         self.mag_state = _MAG_RUN
         self.mag_last_new_ns = now
         self.mag_next_poll_ns = now + 3_000_000  # let SLV0 fill EXT_SENS_DATA first
-        mh.set(HealthFlag.STARTING, False)
+        mh.set(HF.STARTING, False)
 
     def _poll_mag(self, now: int) -> MagSample | None:
         mh = self.mag_h
@@ -560,25 +557,25 @@ class Mpu9250:
             return None  # no measurement taken yet since the mode was set
         if raw == self.mag_last_raw and not d[0] & ak.ST1_DRDY:
             if now - self.mag_last_new_ns > self.cfg.mag_stale_s * 1e9:
-                mh.set(HealthFlag.STALE, True)
+                mh.set(HF.STALE, True)
             return None
         st2 = d[7]
         if raw == self.mag_last_raw:
             if now - self.mag_last_new_ns > self.cfg.mag_stale_s * 1e9:
-                if not mh.flags & HealthFlag.STUCK:
+                if not mh.flags & HF.STUCK:
                     mh.stuck_events += 1
-                mh.set(HealthFlag.STUCK, True)
+                mh.set(HF.STUCK, True)
             return None
         self.mag_last_raw = raw
         self.mag_last_new_ns = now
-        mh.set(HealthFlag.STALE, False)
-        mh.set(HealthFlag.STUCK, False)
+        mh.set(HF.STALE, False)
+        mh.set(HF.STUCK, False)
         if st2 & ak.ST2_HOFL:  # 8.3.5: overflow, the data is invalid
-            if not mh.flags & HealthFlag.OUT_OF_RANGE:
+            if not mh.flags & HF.OUT_OF_RANGE:
                 mh.range_events += 1
-            mh.set(HealthFlag.OUT_OF_RANGE, True)
+            mh.set(HF.OUT_OF_RANGE, True)
             return None
-        mh.set(HealthFlag.OUT_OF_RANGE, False)
+        mh.set(HF.OUT_OF_RANGE, False)
         if not st2 & ak.ST2_BITM:  # lost 16-bit mode: the AK8963 reset; configure again
             mh.config_fixes += 1
             mh.last_error = "AK8963 left 16-bit continuous mode; restarting it"
@@ -602,7 +599,7 @@ class Mpu9250:
         self._drop_mag_table()
         self.mag_state = _MAG_STEP
         self.mag_step = 0
-        self.mag_h.set(HealthFlag.STARTING, True)
+        self.mag_h.set(HF.STARTING, True)
 
     def mag_health(self) -> Health:
         if not self.cfg.mag:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from hal.drivers.base import FAIL, BusDriver
-from hal.drivers.health import HealthFlag
+from hal.drivers.health import HF
 from hal.errors import BusError, HalError
 from hal.interfaces import Clock
 from hal.types import BaroSample, Health
@@ -171,7 +171,7 @@ class Ms5611(BusDriver):
                 self.recovered()
                 self.state = _RESET_WAIT
                 self.deadline_ns = now + RESET_NS
-                h.set(HealthFlag.STARTING, True)
+                h.set(HF.STARTING, True)
             return
         if st == _RESET:
             if self._cmd(CMD_RESET):
@@ -195,11 +195,11 @@ class Ms5611(BusDriver):
                     f"0x{crc4(words):x})"
                 if self.prom_attempts >= 3:
                     h.identity_errors += 1
-                    h.set(HealthFlag.IDENTITY, True)
+                    h.set(HF.IDENTITY, True)
                     self.state = _FAILED
                     self.failed_at_ns = now or 1
                 return
-            h.set(HealthFlag.IDENTITY, False)
+            h.set(HF.IDENTITY, False)
             self.prom_attempts = 0
             self.prom = tuple(words)
             self.state = _START_D2
@@ -217,9 +217,9 @@ class Ms5611(BusDriver):
         h = self.h
         if now - self.last_sample_ns > self.cfg.stale_fail_s * 1e9:
             # answering the bus but producing nothing (ADC reads of 0): treat as failed
-            h.set(HealthFlag.STALE, True)
-            if not h.flags & HealthFlag.FAILED:
-                h.set(HealthFlag.FAILED, True)
+            h.set(HF.STALE, True)
+            if not h.flags & HF.FAILED:
+                h.set(HF.FAILED, True)
                 self.failed_at_ns = now or 1
                 self.state = _FAILED
             return None
@@ -267,20 +267,20 @@ class Ms5611(BusDriver):
         temp_c = t * 0.01
         if raw == self.last_d1:
             if now - self.same_since_ns > self.cfg.stuck_window_s * 1e9:
-                if not h.flags & HealthFlag.STUCK:
+                if not h.flags & HF.STUCK:
                     h.stuck_events += 1
-                h.set(HealthFlag.STUCK, True)
+                h.set(HF.STUCK, True)
         else:
             self.same_since_ns = now
-            h.set(HealthFlag.STUCK, False)
+            h.set(HF.STUCK, False)
         self.last_d1 = raw
         oor = not (P_MIN_PA <= pressure <= P_MAX_PA and T_MIN_C <= temp_c <= T_MAX_C)
         if oor and not self.out_of_range:
             h.range_events += 1
         self.out_of_range = oor
-        h.set(HealthFlag.OUT_OF_RANGE, oor)
-        h.set(HealthFlag.STALE, False)
-        h.set(HealthFlag.STARTING, False)
+        h.set(HF.OUT_OF_RANGE, oor)
+        h.set(HF.STALE, False)
+        h.set(HF.STARTING, False)
         h.samples += 1
         self.last_sample_ns = now
         return BaroSample(t_mid, self.device_id, pressure, temp_c)

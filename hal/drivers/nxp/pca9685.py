@@ -15,7 +15,7 @@ refuses it).
 from __future__ import annotations
 
 from hal.drivers.base import FAIL, BusDriver
-from hal.drivers.health import HealthFlag
+from hal.drivers.health import HF
 from hal.errors import HalError
 from hal.interfaces import Clock
 
@@ -98,11 +98,11 @@ class Pca9685(BusDriver):
         back = self._io(self.io.read, PRE_SCALE, 1)  # type: ignore[attr-defined]
         if back is FAIL or back[0] != self.prescale:
             h.identity_errors += 1
-            h.set(HealthFlag.IDENTITY, True)
+            h.set(HF.IDENTITY, True)
             h.last_error = "PRE_SCALE did not read back (not a PCA9685?)"
             return False
-        h.set(HealthFlag.IDENTITY, False)
-        h.set(HealthFlag.STARTING, False)
+        h.set(HF.IDENTITY, False)
+        h.set(HF.STARTING, False)
         self.started = True
         self.written = [-1] * 16
         return True
@@ -115,13 +115,13 @@ class Pca9685(BusDriver):
     def flush(self) -> bool:
         """Write every changed channel, one I2C write from the lowest to the highest."""
         if not self.started:
-            if self.h.flags & HealthFlag.FAILED and not self.recovery_due(
+            if self.h.flags & HF.FAILED and not self.recovery_due(
                 self.clock.monotonic_ns()
             ):
                 return False
             if not self.start():
                 return False
-            if self.h.flags & HealthFlag.FAILED:
+            if self.h.flags & HF.FAILED:
                 self.recovered()
         off, written = self.off, self.written
         lo = hi = -1

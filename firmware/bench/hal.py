@@ -1,0 +1,299 @@
+"""``mcr bench hal``: per-driver cost on the emulated buses, the whole sensor read of a tick,
+and the bus (wire) time the same transactions take on the board.
+
+The board file (default: the shipped ``overo-summit``) is built by the real linux backend
+with an opener that hands out the register-level emulators of ``sil.emulated``, each
+wrapped to time itself, so the driver's own cost (Python + bus layer) is the measured time
+minus the time spent inside the emulated chip. Every transaction is also costed on the
+wire: SPI at the board file's SCLK (8 bits per byte), I2C at its clock (9 bits per byte
+including the address, plus START/STOP). The wire time is exact for the transactions the
+drivers issue; the kernel's per-transfer overhead on the board (ioctl, spidev/i2c-omap
+driver, interrupt) is *not* measured here and is reported only as an assumption you can
+change (``--transfer-overhead-us``). CPU figures are of this machine; run the same command
+on the board for the board's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import statistics
+import tempfile
+import time
+import tracemalloc
+from typing import Any
+
+TICK_S = 0.002
+
+
+class _TimedSpi:
+    def __init__(self, dev: Any) -> None:
+        self.dev = dev
+        self.ns = 0
+        self.transfers = 0
+        self.wire_s = 0.0
+
+    @property
+    def max_speed(self) -> int:
+        return self.dev.max_speed
+
+    @max_speed.setter
+    def max_speed(self, hz: int) -> None:
+        self.dev.max_speed = hz
+
+    def transfer(self, data: Any) -> Any:
+        t = time.perf_counter_ns()
+        out = self.dev.transfer(data)
+        self.ns += time.perf_counter_ns() - t
+        self.transfers += 1
+        self.wire_s += 8 * len(data) / self.dev.max_speed
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+class _TimedI2c:
+    def __init__(self, dev: Any, clock_hz: int) -> None:
+        self.dev = dev
+        self.clock_hz = clock_hz
+        self.ns = 0
+        self.transfers = 0
+        self.wire_s = 0.0
+
+    def transfer(self, address: int, messages: list) -> None:
+        t = time.perf_counter_ns()
+        self.dev.transfer(address, messages)
+        self.ns += time.perf_counter_ns() - t
+        self.transfers += 1
+        bits = 2  # START ... STOP
+        for m in messages:
+            bits += 1 + 9 * (1 + len(m.data))  # (repeated) START, address byte, data bytes
+        self.wire_s += bits / self.clock_hz
+
+    def close(self) -> None:
+        pass
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--board", default="overo-summit", help="board file to emulate")
+    p.add_argument("--ticks", type=int, default=3000, help="loop ticks to time (2 ms each)")
+    p.add_argument("--transfer-overhead-us", type=float, default=30.0,
+                   help="assumed kernel cost per bus transfer on the board (not measured)")
+
+
+def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
+    import random
+
+    from hal.boards.loader import load_board
+    from hal.linux.board import create_backend
+    from hal.types import BaroSample, ImuSample, MagSample
+    from sil.emulated.board import EmulatedOpener, Sources
+
+    board = load_board(board_name)
+
+    class _Clock:
+        t = 1_000_000_000
+
+        def monotonic_ns(self) -> int:
+            return self.t
+
+    clk = _Clock()
+    rng = random.Random(1)
+    g = rng.gauss
+    sources = Sources(
+        imu=lambda t: ImuSample(t, 0, g(0, 0.01), g(0, 0.01), g(0, 0.01), g(0, 0.05),
+                                g(0, 0.05), -9.80665 + g(0, 0.05), 30.0),
+        mag=lambda t: MagSample(t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004),
+                                0.414 + g(0, 0.004)),
+        baro=lambda t: BaroSample(t, 0, 101325.0 + g(0, 1.2), 25.0),
+    )
+    timed: dict[str, Any] = {}
+
+    class _Opener(EmulatedOpener):
+        def i2c(self, path: str) -> Any:
+            if path not in timed:
+                hz = 400_000
+                for spec in (*board.baros, *board.pwm_chips, *board.imus):
+                    if spec["device"] == path and "i2c_clock_hz" in spec:
+                        hz = spec["i2c_clock_hz"]
+                timed[path] = _TimedI2c(super().i2c(path), hz)
+            return timed[path]
+
+        def spi(self, path: str, mode: int, speed_hz: int) -> Any:
+            if path not in timed:
+                timed[path] = _TimedSpi(super().spi(path, mode, speed_hz))
+            return timed[path]
+
+    # a pre-exported sysfs tree of plain files: the writes cost what a sysfs write costs
+    # in user space (the kernel side on the board is not in this figure)
+    for o in board.escs:
+        if o["driver"] == "sysfs":
+            d = os.path.join(sysfs_root, f"pwmchip{o['chip']}", f"pwm{o['channel']}")
+            os.makedirs(d, exist_ok=True)
+            for a in ("period", "duty_cycle", "enable"):
+                with open(os.path.join(d, a), "w") as fh:
+                    fh.write("0\n")
+    op = _Opener(board, lambda: clk.t, sources, sysfs_root=sysfs_root)
+
+    def wait(s: float) -> None:
+        clk.t += int(s * 1e9)
+
+    hal = create_backend(board, clock=clk, opener=op, wait=wait)
+    return clk, hal, timed
+
+
+def _reset(timed: dict[str, Any]) -> None:
+    for t in timed.values():
+        t.ns = 0
+        t.transfers = 0
+        t.wire_s = 0.0
+
+
+def _snap(timed: dict[str, Any]) -> tuple[int, int, float]:
+    return (sum(t.ns for t in timed.values()), sum(t.transfers for t in timed.values()),
+            sum(t.wire_s for t in timed.values()))
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from hal.linux.board import LinuxBoard
+
+    ticks = max(100, int(args.ticks))
+    with tempfile.TemporaryDirectory(prefix="mcr-bench-hal-") as root:
+        clk, hal, timed = _setup(args.board, root)
+        lb: LinuxBoard = hal.extra["board"]
+        step_ns = int(TICK_S * 1e9)
+        roles = [("imu", hal.imu.read), ("mag", hal.mag.read if hal.mag else None),
+                 ("baro", hal.baro.read if hal.baro else None)]
+        for _ in range(500):  # warm up, past the ESC arming window
+            clk.t += step_ns
+            for _, fn in roles:
+                if fn is not None:
+                    fn()
+        per: dict[str, dict[str, Any]] = {}
+        gc.collect()
+        gc.disable()
+        try:
+            for name, fn in roles:
+                if fn is None:
+                    continue
+                _reset(timed)
+                t_all = 0
+                samples = 0
+                t0c = clk.t
+                for _ in range(ticks):
+                    clk.t += step_ns
+                    t = time.perf_counter_ns()
+                    s = fn()
+                    t_all += time.perf_counter_ns() - t
+                    if s is not None:
+                        samples += 1
+                clk.t = t0c + ticks * step_ns
+                emu_ns, transfers, wire = _snap(timed)
+                driver_ns = t_all - emu_ns
+                per[name] = {
+                    "samples_per_s": round(samples / (ticks * TICK_S), 1),
+                    "driver_us_per_call": round(driver_ns / ticks / 1e3, 2),
+                    "driver_us_per_sample": round(driver_ns / max(samples, 1) / 1e3, 2),
+                    "emulator_us_per_call": round(emu_ns / ticks / 1e3, 2),
+                    "transfers_per_tick": round(transfers / ticks, 3),
+                    "wire_us_per_tick": round(wire / ticks * 1e6, 2),
+                }
+            # the whole sensor read of one tick, as the loop does it
+            _reset(timed)
+            costs: list[int] = []
+            emu_before = 0
+            wire_before = 0.0
+            wire_max = 0.0
+            emu_per_tick: list[int] = []
+            for _ in range(ticks):
+                clk.t += step_ns
+                t = time.perf_counter_ns()
+                for _, fn in roles:
+                    if fn is not None:
+                        fn()
+                costs.append(time.perf_counter_ns() - t)
+                emu_now, _, wire_now = _snap(timed)
+                emu_per_tick.append(emu_now - emu_before)
+                emu_before = emu_now
+                if wire_now - wire_before > wire_max:
+                    wire_max = wire_now - wire_before
+                wire_before = wire_now
+            emu_ns, transfers, wire = _snap(timed)
+            drv = sorted(c - e for c, e in zip(costs, emu_per_tick, strict=True))
+            # outputs of one tick
+            _reset(timed)
+            out_costs = []
+            for i in range(ticks):
+                clk.t += step_ns
+                x = 0.1 * ((i % 20) - 10) / 10.0
+                t = time.perf_counter_ns()
+                if hal.servos is not None:
+                    hal.servos.write((x, -x))
+                hal.escs.write((0.5 + 0.1 * x, 0.5 - 0.1 * x), True)
+                out_costs.append(time.perf_counter_ns() - t)
+            out_emu, out_transfers, out_wire = _snap(timed)
+        finally:
+            gc.enable()
+        # net allocation of the sensor read (tracemalloc, after the timed runs)
+        tracemalloc.start()
+        for _ in range(200):
+            clk.t += step_ns
+            for _, fn in roles:
+                if fn is not None:
+                    fn()
+        snap0 = tracemalloc.take_snapshot()
+        for _ in range(2000):
+            clk.t += step_ns
+            for _, fn in roles:
+                if fn is not None:
+                    fn()
+        snap1 = tracemalloc.take_snapshot()
+        tracemalloc.stop()
+        grow = sum(
+            s.size_diff for s in snap1.compare_to(snap0, "filename")
+            if "/hal/" in str(s.traceback[0].filename)
+        )
+        health = {e.name: e.health().name for e in lb.devices}
+        lb.close()
+
+    n = len(drv)
+    mean_drv = statistics.fmean(drv) / 1e3
+    wire_us = wire / ticks * 1e6
+    xfers = transfers / ticks
+    overhead = args.transfer_overhead_us * xfers
+    tick_us = TICK_S * 1e6
+    return {
+        "board": args.board,
+        "ticks": ticks,
+        "per_driver": per,
+        "sensor_read_per_tick": {
+            "driver_us_mean": round(mean_drv, 2),
+            "driver_us_p50": round(drv[n // 2] / 1e3, 2),
+            "driver_us_p99": round(drv[min(n - 1, int(n * 0.99))] / 1e3, 2),
+            "emulator_us_mean": round(emu_ns / ticks / 1e3, 2),
+            "transfers_per_tick": round(xfers, 3),
+            "net_alloc_bytes_per_tick_hal": round(grow / 2000, 3),
+        },
+        "outputs_per_tick": {
+            "driver_us_mean": round((sum(out_costs) - out_emu) / ticks / 1e3, 2),
+            "transfers_per_tick": round(out_transfers / ticks, 3),
+            "wire_us_per_tick": round(out_wire / ticks * 1e6, 2),
+        },
+        "board_bus_time": {
+            "sensor_wire_us_per_tick": round(wire_us, 2),
+            "sensor_wire_share_of_2ms_tick": round(wire_us / tick_us, 4),
+            "sensor_wire_us_worst_tick": round(wire_max * 1e6, 2),
+            "sensor_wire_worst_share_of_2ms_tick": round(wire_max * 1e6 / tick_us, 4),
+            "assumed_transfer_overhead_us": args.transfer_overhead_us,
+            "sensor_bus_estimate_us_per_tick": round(wire_us + overhead, 1),
+            "sensor_bus_estimate_share_of_2ms_tick": round((wire_us + overhead) / tick_us, 4),
+            "output_wire_us_per_tick": round(out_wire / ticks * 1e6, 2),
+            "note": "wire time exact for the issued transactions (SPI at the board file's "
+                    "SCLK, I2C 9 bits/byte + START/STOP at its clock); transfer overhead is "
+                    "an assumption, not a measurement",
+        },
+        "this_machine_cpu_share_of_2ms_tick": round(mean_drv / tick_us, 4),
+        "health_after": health,
+    }
