@@ -306,8 +306,8 @@ def parse_board(data: dict[str, Any], source: str = "<memory>") -> BoardFile:
                 raise BoardFileError(f"{w}: key 'channel' is missing")
             rate, stop, lo, hi = _ESC_DEFAULTS[e["protocol"]]
             if e["rate_hz"] is None and e["driver"] == "pca9685":
-                c = chip_by_name.get(e["pwm_chip"] or "")
-                rate = c["rate_hz"] if c else rate
+                pc = chip_by_name.get(e["pwm_chip"] or "")
+                rate = pc["rate_hz"] if pc else rate
             e["rate_hz"] = rate if e["rate_hz"] is None else e["rate_hz"]
             e["stop_us"] = stop if e["stop_us"] is None else e["stop_us"]
             e["min_us"] = lo if e["min_us"] is None else e["min_us"]

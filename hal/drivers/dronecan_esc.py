@@ -354,7 +354,7 @@ class DroneCanEscs:
                 self.transfer_errors += 1
                 h.crc_errors = self.transfer_errors
                 continue
-            if out is None:
+            if not isinstance(out, bytes):
                 continue
             self._on_status(src, out)
         now = self.clock.monotonic_ns()

@@ -379,14 +379,16 @@ class LinuxBoard:
                     node_id=c["node_id"], priority=c["priority"],
                     status_timeout_s=c["status_timeout_s"],
                 )
-        servo_channels = []
+        servo_channels: list[tuple[ServoChannel, Any]] = []
         for o in b.servos:
-            cfg = ServoChannel(
+            scfg = ServoChannel(
                 o["name"], o["index"], o["rate_hz"], o["neutral_us"], o["min_us"], o["max_us"],
                 o["us_per_rad"], o["trim_us"], o["reversed"], o["max_deflection_rad"],
             )
             try:
-                servo_channels.append((cfg, channel(o, int(round(1e9 / cfg.rate_hz)), cfg.safe_us)))
+                servo_channels.append(
+                    (scfg, channel(o, int(round(1e9 / scfg.rate_hz)), scfg.safe_us))
+                )
             except (BusError, HalError, OSError) as exc:
                 errors.append(f"{o['_where']}: {exc}")
         if b.servos:

@@ -249,14 +249,14 @@ class Mpu9250:
                     self._restart(now)
             return False
         if st == _PROBE:
-            d = self._rd_cfg(WHO_AM_I, 1)
-            if d is None:
+            wd = self._rd_cfg(WHO_AM_I, 1)
+            if wd is None:
                 return False
-            self.who_am_i = d[0]
-            if d[0] != WHO_AM_I_VALUE:
+            self.who_am_i = wd[0]
+            if wd[0] != WHO_AM_I_VALUE:
                 h.identity_errors += 1
                 h.set(HF.IDENTITY, True)
-                h.last_error = f"WHO_AM_I 0x{d[0]:02x}, expected 0x{WHO_AM_I_VALUE:02x}"
+                h.last_error = f"WHO_AM_I 0x{wd[0]:02x}, expected 0x{WHO_AM_I_VALUE:02x}"
                 self.state = _FAILED
                 self._bus.failed_at_ns = now or 1
                 return False
@@ -281,10 +281,10 @@ class Mpu9250:
                     return False
             ok = True
             for reg, val, mask in self.config_table:
-                d = self._rd_cfg(reg, 1)
-                if d is None:
+                rd = self._rd_cfg(reg, 1)
+                if rd is None:
                     return False
-                if d[0] & mask != val & mask:
+                if rd[0] & mask != val & mask:
                     ok = False
             if not ok:
                 self.config_attempts += 1
