@@ -522,6 +522,11 @@ class Estimator:
         return self.gyro_cal.params()
 
     @property
+    def initialised(self) -> bool:
+        """Attitude initialised (from accelerometer and magnetometer)."""
+        return self.att.initialised
+
+    @property
     def flags(self) -> EstimatorFlags:
         return EstimatorFlags(self._flags)
 

@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,3 +189,36 @@ class BaroDisturbance:
             self._turb = a * self._turb + sig * math.sqrt(1.0 - a * a) * g(0.0, 1.0)
             dp += mean + self._turb
         return dp
+
+
+ImuEffect = Callable[[Any, int], tuple[float, float, float, float, float, float]]
+
+
+def make_imu_effect(flags: EffectFlags, seed: int, rate_hz: float) -> ImuEffect | None:
+    """An ``effect(model, t_ns) -> (dgx, dgy, dgz, dax, day, daz)`` for ``ImuModel.effects``.
+
+    ``model`` is anything with rotor speeds ``w1``, ``w2`` (rad/s; ``w3``, ``w4`` for a
+    quadrotor, if present). Drift on gyro and accelerometer when ``bias_drift``, rotor
+    vibration when ``vibration``; None when both are off (nothing to install).
+    """
+    if not (flags.vibration or flags.bias_drift):
+        return None
+    dt = 1.0 / rate_hz
+    gd, ad = gyro_drift(seed), accel_drift(seed)
+    vib = RotorVibration(seed=seed)
+    drift_on, vib_on = flags.bias_drift, flags.vibration
+
+    def effect(model: Any, t_ns: int) -> tuple[float, float, float, float, float, float]:
+        gx = gy = gz = ax = ay = az = 0.0
+        if drift_on:
+            gx, gy, gz = gd.step(dt)
+            ax, ay, az = ad.step(dt)
+        if vib_on:
+            speeds = tuple(getattr(model, n) for n in ("w1", "w2", "w3", "w4")
+                           if hasattr(model, n))
+            v = vib.sample(speeds, t_ns * 1e-9)
+            gx, gy, gz = gx + v[0], gy + v[1], gz + v[2]
+            ax, ay, az = ax + v[3], ay + v[4], az + v[5]
+        return gx, gy, gz, ax, ay, az
+
+    return effect

@@ -9,6 +9,7 @@ from sil.sensor_effects import (
     RotorVibration,
     accel_drift,
     gyro_drift,
+    make_imu_effect,
     motor_current_field,
 )
 
@@ -60,3 +61,18 @@ def test_motor_current_field_and_prop_wash_magnitude():
     # -c * T / (4 A) = -0.3 * 4.4 / (4 * 0.0248) = -13.3 Pa
     assert mean == pytest.approx(-13.3, abs=1.0)
     assert pw.sample(0.0, 0.02) == 0.0  # motors off: no wash
+
+
+class _Rotors:
+    w1 = w2 = 844.0
+
+
+def test_imu_effect_hook_for_the_sensor_models():
+    assert make_imu_effect(EffectFlags(), 1, 500.0) is None
+    eff = make_imu_effect(EffectFlags(vibration=True, bias_drift=True), 1, 500.0)
+    out = np.array([eff(_Rotors(), k * 2_000_000) for k in range(500)])
+    assert out.shape == (500, 6)
+    assert 1.0 < np.std(out[:, 3]) < 5.0  # ~3 m/s^2 amplitude vibration on accel x
+    still = make_imu_effect(EffectFlags(bias_drift=True), 1, 500.0)
+    d = np.array([still(_Rotors(), k * 2_000_000) for k in range(500)])
+    assert np.all(np.abs(d) < 0.5)  # drift only, small
