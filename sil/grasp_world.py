@@ -189,11 +189,13 @@ class GraspWorld:
         self.coord = GraspCoordinator(PLATE_CENTRE, squeeze_n=cfg.squeeze_n,
                                       squeeze_ramp_s=cfg.squeeze_ramp_s,
                                       rate_hz=cfg.coordinator_hz,
-                                      object_weight_n=self.plate.mass_kg * self.plate.g)
+                                      object_weight_n=self.plate.mass_kg * self.plate.g,
+                                      pad_stiffness_n_m=self.contacts[0].k)
         self._coord_div = cfg.loop_hz // cfg.coordinator_hz
         self._rank_div = max(1, cfg.coordinator_hz // cfg.rank_hz)
         self._log_div = cfg.loop_hz // cfg.log_hz
         self._pending_ff = np.zeros((4, 3))
+        self._pending_corr = np.zeros((4, 3))
         self._pending_tgrasp = math.inf
         self.log = _Log()
         self._all_latched = False
@@ -354,14 +356,18 @@ class GraspWorld:
             ff[0], ff[1], ff[2] = float(row[0]), float(row[1]), float(row[2])
             assert c.ref is not None
             c.ref.t_grasp = self._pending_tgrasp
+            corr, crow = c.ref.correction, self._pending_corr[c.index]
+            corr[0], corr[1], corr[2] = float(crow[0]), float(crow[1]), float(crow[2])
         tips = np.array([c.tip_state(c.x) for c in self.crafts])
         h = self.obj_plan.altitude(self.t)[0]
         target = np.array([PLATE_CENTRE[0], PLATE_CENTRE[1], -h])
         co = self.coord
         co.step(self.t, tips[:, :3], tips[:, 3:], [p.latched for p in self.contacts], target,
                 np.array([p.r_body for p in self.contacts]),
-                with_ranks=self.n_tick % (self._coord_div * self._rank_div) == 0)
+                with_ranks=self.n_tick % (self._coord_div * self._rank_div) == 0,
+                measured_forces=np.array([p.force for p in self.contacts]))
         self._pending_ff = co.force_ff.copy()
+        self._pending_corr = co.correction.copy()
         self._pending_tgrasp = co.t_grasp
 
     # -- the period -----------------------------------------------------------------------
@@ -499,19 +505,134 @@ def summarize(w: GraspWorld, wall_s: float) -> dict:
     return summary
 
 
-def run_grasp_world(name: str, duration_s: float, seed: int = 0) -> GraspWorld:
+GRASP_SCENARIOS: dict[str, tuple[str, float]] = {
+    # name: (description, default duration s)
+    "grasp": ("Case 1 (§7.3.1): four quadrotors grasp the plate at t_b = 1.88 s and hold it", 4.0),
+    "grasp-manipulate": ("Case 2 (§7.3.2): grasp, lift, then Table 5's up-and-down", 12.0),
+    "grasp-table2": ("Case 1 with Table 2's approach rate as printed (4 /s; not admissible)", 4.0),
+}
+
+
+def run_grasp_world(name: str, duration_s: float | None = None, seed: int = 0,
+                    params: ParamTable | None = None,
+                    vehicle: Vehicle | None = None) -> GraspWorld:
+    """Build and run a grasp world in lockstep; ``duration_s=None`` is the scenario's default."""
     cfg = config_for(name, seed)
+    if duration_s is None:
+        duration_s = GRASP_SCENARIOS[name][1]
     if not (math.isfinite(duration_s) and 0.0 < duration_s <= 600.0):
         raise ScenarioError(f"grasp scenario duration {duration_s} s outside (0, 600]")
-    w = GraspWorld(cfg, seed=seed)
+    w = GraspWorld(cfg, seed=seed, params=params, vehicle=vehicle)
     n = int(round(duration_s * cfg.loop_hz))
     for _ in range(n):
         w.step()
     return w
 
 
-def run_grasp_scenario(name: str, duration_s: float, seed: int = 0) -> dict:
-    """Run a grasp scenario in lockstep and return its JSON-ready summary."""
-    t0 = time.perf_counter()
-    w = run_grasp_world(name, duration_s, seed)
-    return summarize(w, time.perf_counter() - t0)
+def recording(w: GraspWorld) -> dict:
+    """The logged series of a run (log_hz), JSON-ready, for firmware/logs/grasp_plots.py."""
+    lg = w.log
+    return {
+        "scenario": w.cfg.name,
+        "t_b_s": w.cfg.t_b,
+        "plate_centre_ned": list(PLATE_CENTRE),
+        "plate_diameter_m": w.plate.diameter_m,
+        "t_s": lg.t,
+        "pos_ned": lg.pos,
+        "ref_ned": lg.ref,
+        "cmd": lg.cmd,
+        "plate": lg.plate,
+        "forces_ned": lg.forces,
+        "normal_n": lg.normal,
+        "tangential_n": lg.tangent,
+        "ranks": lg.ranks,
+        "smallest_singular": lg.smallest,
+        "plate_target_alt_m": lg.plate_target,
+        "latched": lg.latched,
+        "latch_times_s": [p.t_latch if math.isfinite(p.t_latch) else None for p in w.contacts],
+    }
+
+
+def run_grasp_scenario(name: str, duration_s: float | None = None, seed: int = 0,
+                       params: ParamTable | None = None, vehicle: Vehicle | None = None,
+                       with_recording: bool = False) -> dict:
+    """Run a grasp scenario in lockstep and return its JSON-ready summary.
+
+    With ``with_recording`` the summary carries the logged series under ``"recording"``.
+    """
+    if name not in GRASP_SCENARIOS:
+        raise ScenarioError(f"unknown grasp scenario {name!r} (known: {', '.join(SCENARIOS)})")
+    t0, c0 = time.perf_counter(), time.process_time()
+    w = run_grasp_world(name, duration_s, seed, params=params, vehicle=vehicle)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    s = summarize(w, wall)
+    s["cpu_real_time_factor"] = round(w.t / cpu, 2) if cpu > 0 else None
+    s["seed"] = seed
+    if with_recording:
+        s["recording"] = recording(w)
+    return s
+
+
+def bench_grasp(args) -> dict:  # type: ignore[no-untyped-def]
+    """``mcr bench sil --scenario grasp ...`` (firmware/bench/sil.py calls it)."""
+    if not (args.duration > 0):
+        raise ScenarioError("--duration must be > 0")
+    best: dict | None = None
+    for _ in range(max(1, int(getattr(args, "repeat", 1)))):
+        s = run_grasp_scenario(args.scenario, args.duration, seed=args.seed)
+        row = {
+            "scenario": args.scenario,
+            "simulated_s": s["duration_s"],
+            "wall_s": s["wall_s"],
+            "real_time_factor": s["real_time_factor"],
+            "cpu_real_time_factor": s["cpu_real_time_factor"],
+            "vehicles": 4,
+            "loop_hz": GraspConfig().loop_hz,
+            "physics_hz": GraspConfig().loop_hz,
+            "coordinator_hz": GraspConfig().coordinator_hz,
+            "passed": s["passed"],
+        }
+        if best is None or row["real_time_factor"] > best["real_time_factor"]:
+            best = row
+    assert best is not None
+    return best
+
+
+def print_grasp_result(s: dict) -> None:
+    verdict = "PASSED" if s["passed"] else "FAILED"
+    print(f"{s['scenario']}: {verdict} ({s['duration_s']:g} s simulated, "
+          f"{s['real_time_factor']}x real time)")
+    for k, v in s["pass"].items():
+        print(f"  {k:34s} {'ok' if v else 'FAIL'}")
+    d = ", ".join(f"{x * 1000:.1f}" for x in s["distance_to_contact_at_t_b_m"])
+    print(f"  distance to contact at t_b (mm)    {d}")
+    print(f"  latch times (s)                    {s['latch_times_s']}")
+    r, m = s["min_rank_after_grasp"], s["min_singular_after_grasp"]
+    print(f"  min rank G_r/E/Q after grasp       {r['G_r']}/{r['E']}/{r['Q']}  "
+          f"(smallest singular values {m['G_r']:.3f}/{m['E']:.3f}/{m['Q']:.3f})")
+    print(f"  min squeeze (normal) force (N)     {s['min_normal_force_after_ramp_n']:.3f}")
+    print(f"  plate altitude error max/rms (m)   {s['plate_altitude_error_max_m']:.4f}/"
+          f"{s['plate_altitude_error_rms_m']:.4f}")
+
+
+def grasp_cli(args, params: ParamTable | None, write_json) -> int:  # type: ignore[no-untyped-def]
+    """``mcr sil --scenario grasp...`` body. ``write_json(path, data)`` writes atomically.
+
+    The summary (and, with ``--summary FILE``, ``FILE`` with ``.recording.json`` beside it for
+    ``mcr log plot``) is printed/written; exit 0 when every criterion passed, 1 otherwise.
+    """
+    vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else None
+    s = run_grasp_scenario(args.scenario, args.duration, seed=args.seed, params=params,
+                           vehicle=vehicle, with_recording=args.summary is not None)
+    rec = s.pop("recording", None)
+    print_grasp_result(s)
+    if args.summary is not None:
+        from pathlib import Path
+
+        path = Path(args.summary)
+        rec_path = path.with_name(path.stem + ".recording.json")
+        write_json(rec_path, rec)
+        s["recording_file"] = str(rec_path)
+        write_json(path, s)
+        print(f"summary: {path}")
+    return 0 if s["passed"] else 1

@@ -31,6 +31,18 @@ With ``object_weight_n > 0`` the object's weight is also distributed, ``G_r^+ (-
 coordinator knows the object, hypothesis (d), so it tells each vehicle its share at once
 instead of leaving it to the SOSM integral).
 
+Internal forces are not observable from the fingertip positions when the contacts are stiff
+and every vehicle holds its own position with an integral (sigma) term: the four integrators
+end up fighting along the internal directions (in the out-of-plane "saddle" mode, which the
+virtual linkage's lengths hardly see, the squeeze drifts by several N in 10 s). With the
+contact force sensors the paper assumes instrumented in the object (§8.5: "the object
+should be instrumented with j wireless 3D force sensors") the coordinator closes a slow
+internal-force loop: the internal part ``(I - G_r^+ G_r) f_c`` of the measured forces is
+compared with the planned squeeze and each vehicle's position reference is corrected by the
+pad deflection that removes the error, with time constant ``force_loop_tau_s``
+(``correction`` (N, 3) NED, sent with the force feed-forward, limited to
+``correction_limit_m``).
+
 ``f_o,i`` is the force vehicle ``i`` should add *on itself* (it then pushes the plate with it);
 the SOSM treats it as the paper says, as a disturbance it does not cancel because the
 position reference already includes the matching pad compression (reference.py).
@@ -84,6 +96,9 @@ class GraspCoordinator:
         rate_hz: float = 100.0,
         n: int = 4,
         object_weight_n: float = 0.0,
+        pad_stiffness_n_m: float = 1000.0,
+        force_loop_tau_s: float = 0.5,
+        correction_limit_m: float = 0.02,
     ) -> None:
         self.n = n
         self.dt = 1.0 / rate_hz
@@ -104,6 +119,11 @@ class GraspCoordinator:
         self.smallest = (0.0, 0.0, 0.0)
         self.t_sq = np.zeros(n * (n - 1) // 2)
         self.weight = object_weight_n
+        self.k_pad = pad_stiffness_n_m
+        self.force_tau = force_loop_tau_s
+        self.corr_limit = correction_limit_m
+        self.correction = np.zeros((n, 3))
+        self.internal_error = np.zeros((n, 3))
 
     def planned_squeeze(self, t: float) -> float:
         from firmware.control.tbg import chi
@@ -121,6 +141,7 @@ class GraspCoordinator:
         obj_target_ned: np.ndarray,
         c_body: np.ndarray,
         with_ranks: bool = True,
+        measured_forces: np.ndarray | None = None,
     ) -> None:
         """One coordinator period. ``tips``/``tip_vels`` (N, 3) NED; ``c_body`` (N, 3) the latched
         points in the object frame (used for the inward normals)."""
@@ -174,3 +195,13 @@ class GraspCoordinator:
         # the object's weight as an object wrench the fingertips must supply (object axes)
         w_g = np.concatenate((R_o.T @ np.array([0.0, 0.0, -self.weight]), np.zeros(3)))
         self.force_ff = (Qinv[:, :6] @ w_g - Qinv @ dx).reshape(self.n, 3)
+        if measured_forces is not None and self.force_tau > 0.0:
+            # internal-force loop on the contact force sensors (§8.5): the internal part of
+            # the measured forces, (I - G^+ G) f, against the planned squeeze; each vehicle's
+            # position reference moves by the pad deflection that removes the error
+            f = measured_forces.reshape(-1)
+            f_int = f - Gp @ (G @ f)
+            err = (f_int - f_sq).reshape(self.n, 3)
+            self.internal_error = err
+            self.correction -= (self.dt / self.force_tau) * err / self.k_pad
+            np.clip(self.correction, -self.corr_limit, self.corr_limit, out=self.correction)

@@ -59,6 +59,7 @@ class VehicleGraspReference:
         self.t_grasp = math.inf
         self.c_body = (0.0, 0.0, 0.0)
         self.n_in = (0.0, 0.0, 0.0)
+        self.correction = [0.0, 0.0, 0.0]  # coordinator's internal-force correction, NED, m
         self._a = [[0.0] * 3 for _ in range(4)]
         self._b = [[0.0] * 3 for _ in range(4)]
 
@@ -94,8 +95,9 @@ class VehicleGraspReference:
         n = self.n_in
         c = self.c_body
         r = self.tip_offset
+        corr = self.correction
         for i in range(3):
-            b[0][i] = o[i] + c[i] - r[i] + F * k * n[i]
+            b[0][i] = o[i] + c[i] - r[i] + F * k * n[i] + corr[i]
             b[1][i] = Fd * k * n[i]
             b[2][i] = Fdd * k * n[i]
             b[3][i] = 0.0
