@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import random
 import socket
 import subprocess
@@ -192,14 +193,15 @@ class FloodProcess:
     """A flood running in a child process (``python -m firmware.companion.mavlink.flood``)."""
 
     def __init__(self, port: int, rate_hz: float, duration_s: float, seed: int = 0,
-                 sysid: int = 1) -> None:
+                 sysid: int = 1, cpus: set[int] | None = None) -> None:
         _check(LOOPBACK, port, rate_hz, duration_s)
         self.duration_s = duration_s
+        pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "firmware.companion.mavlink.flood", "--port", str(port),
              "--rate", str(rate_hz), "--duration", str(duration_s), "--seed", str(seed),
              "--sysid", str(sysid), "--json"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=pin,
         )
 
     def wait(self, timeout_s: float | None = None) -> dict[str, object]:
@@ -222,9 +224,10 @@ class FloodProcess:
 
 
 def start_flood(port: int, rate_hz: float = 10_000.0, duration_s: float = 5.0,
-                seed: int = 0, sysid: int = 1) -> FloodProcess:
-    """Start a flood at 127.0.0.1:``port`` in a child process; see :class:`FloodProcess`."""
-    return FloodProcess(port, rate_hz, duration_s, seed, sysid)
+                seed: int = 0, sysid: int = 1, cpus: set[int] | None = None) -> FloodProcess:
+    """Start a flood at 127.0.0.1:``port`` in a child process (pinned to ``cpus`` if given);
+    see :class:`FloodProcess`."""
+    return FloodProcess(port, rate_hz, duration_s, seed, sysid, cpus)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -124,6 +124,7 @@ class MavlinkService:
         self._reported_rejects = 0
         self._stamp_ns = 0
         self._requested: list[tuple[int, mavlink.MAVLink_message]] = []
+        self.stats_path: Path | None = None
         self.commands = CommandHandler(CommandContext(
             view=self.view, params=params, to_loop=self._to_loop, statustext=self.statustext,
             set_interval=self._set_interval, get_interval=self._get_interval,
@@ -193,6 +194,11 @@ class MavlinkService:
     def close(self) -> None:
         if self._save_due_ns is not None:
             self.save_params()
+        if self.stats_path is not None and self.links:
+            import json
+
+            self._update_counters()
+            self.stats_path.write_text(json.dumps(self.stats()))
         try:
             self.signing.save_timestamp()
         except OSError:
@@ -529,6 +535,8 @@ def add_arguments(p: object) -> None:
                         "(default $MCR_STATE_DIR or ~/.local/state/mcr)")
     p.add_argument("--mavlink-vehicle", default="mcr",
                    help="vehicle file (name or path) whose mav_type the heartbeat reports")
+    p.add_argument("--mavlink-stats-json", default=None, metavar="PATH",
+                   help="write the link's receive counters here at exit (benchmarks)")
 
 
 def default_links(params: ParamTable) -> list[LinkConfig]:
@@ -554,4 +562,7 @@ def create_services(args: object) -> list[MavlinkService]:
     specs = getattr(args, "mavlink", None)
     links = [parse_link_spec(s) for s in specs] if specs else default_links(params)
     vehicle = load_vehicle(getattr(args, "mavlink_vehicle", "mcr"))
-    return [MavlinkService(params, links, mav_type=vehicle.mav_type, state_dir=state)]
+    svc = MavlinkService(params, links, mav_type=vehicle.mav_type, state_dir=state)
+    stats_path = getattr(args, "mavlink_stats_json", None)
+    svc.stats_path = Path(stats_path) if stats_path else None
+    return [svc]

@@ -53,3 +53,26 @@ def test_service_under_flood_keeps_state_and_link(tmp_path):
         assert rig.ack(M.MAV_CMD_RUN_PREARM_CHECKS) == M.MAV_RESULT_ACCEPTED
     finally:
         rig.close()
+
+
+def test_bench_percentiles_from_merged_histogram():
+    from firmware.companion.mavlink.flood_bench import _percentile_us
+
+    h = [0] * 100
+    h[9] = 98  # 98 wake-ups in the 9..10 us bin
+    h[49] = 2
+    assert _percentile_us(h, 0.5) == 10.0
+    assert _percentile_us(h, 0.99) == 50.0
+    assert _percentile_us([0] * 10, 0.99) is None
+
+
+def test_stats_json_written_at_close(tmp_path):
+    import json
+
+    rig = Rig(tmp_path)
+    rig.service.stats_path = tmp_path / "link.json"
+    rig.send_raw(b"\xfd\x09garbage")
+    rig.run(20_000_000)
+    rig.close()
+    st = json.loads((tmp_path / "link.json").read_text())
+    assert st["frames"] >= 1 and st["truncated"] + st["garbage_bytes"] > 0
