@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware.bridge.records import Kind
 from firmware.companion import param_store
 from firmware.companion.service import CommandSink
-from firmware.params import ParamTable
+from firmware.params import ParamFlag, ParamTable
 
 from .command_ids import LoopCommand
 from .commands import CommandContext, CommandHandler
@@ -369,6 +369,8 @@ class MavlinkService:
             if out.accepted:
                 self._send_param(out.name, out.value)
                 self._save_due_ns = self._now_ns + PARAM_SAVE_DELAY_NS
+                if self.params.definition(out.name).flags & ParamFlag.REBOOT:
+                    self.statustext(M.MAV_SEVERITY_NOTICE, f"{out.name}: reboot to apply")
             else:
                 self.statustext(M.MAV_SEVERITY_WARNING, f"{out.name} refused: {out.reason}")
             self._broadcast(self.param_proto.value_message(out.index))

@@ -222,3 +222,12 @@ def test_sigkill_during_saves_leaves_old_or_new_set(tmp_path):
         res = param_store.load(path, make_table())
         assert not res.corrupt, res.problems
         assert res.values["TST_GAIN"] in (1.0, 2.0)
+
+
+def test_reboot_parameter_announced_and_identity_kept(rig):
+    got = _values(rig.exchange(M.MAVLink_param_set_message(
+        1, 1, b"MAV_SYS_ID", 7.0, M.MAV_PARAM_TYPE_INT32)))
+    assert got and got[0].param_value == 7.0
+    assert "MAV_SYS_ID: reboot to apply" in rig.texts()
+    hb = rig.wait_for(is_type("HEARTBEAT"))
+    assert hb.get_srcSystem() == 1  # until the reboot
