@@ -19,10 +19,12 @@ import sys
 from typing import Any
 
 
-def probe(board_file: str, timeout_s: float = 2.0, outputs: bool = True) -> list[dict[str, Any]]:
+def probe(
+    board_file: str, timeout_s: float = 2.0, outputs: bool = True, opener: Any = None,
+) -> list[dict[str, Any]]:
     from hal.linux.board import open_board
 
-    lb = open_board(board_file)
+    lb = open_board(board_file, opener=opener)
     rows: list[dict[str, Any]] = []
     try:
         if outputs:
@@ -40,16 +42,21 @@ def probe(board_file: str, timeout_s: float = 2.0, outputs: bool = True) -> list
         lb.build_sensors()
         lb.bring_up(timeout_s)
         for e in lb.devices:
-            health = e.health()
+            health = e.health().name
             counters = e.counters()
-            answered = e.driver is not None and (
-                counters.get("transactions", 0) > 0 or e.kind in ("servos", "escs")
-            )
+            note = e.error or str(counters.get("last_error", ""))
+            if e.kind == "mag":
+                answered = e.driver is not None and e.driver.mag_who_am_i >= 0
+            else:
+                answered = e.driver is not None and (
+                    counters.get("transactions", 0) > 0 or e.kind in ("servos", "escs")
+                )
+            if e.kind == "escs" and counters.get("flags") == "STARTING":
+                health, note = "OK", "arming window: stop pulse"
             rows.append({
                 "name": e.name, "kind": e.kind, "chip": e.chip, "where": e.where,
-                "answered": bool(answered), "identity": e.identity(), "health": health.name,
-                "error": e.error or str(counters.get("last_error", "")),
-                "counters": counters,
+                "answered": bool(answered), "identity": e.identity(), "health": health,
+                "error": note, "counters": counters,
             })
         lb.safe_outputs()
     finally:
@@ -66,6 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pp.add_argument("--timeout", type=float, default=2.0, help="start-up time allowed, s")
     pp.add_argument("--json", action="store_true", help="print JSON")
     pp.add_argument("--no-outputs", action="store_true", help="do not open the outputs")
+    pp.add_argument("--emulate", action="store_true",
+                    help="probe register-level emulated chips instead of the real buses "
+                         "(what a healthy board looks like)")
     pp.set_defaults(func=run_probe)
     ps = hsub.add_parser("sil", help="SIL flight through the real drivers on emulated chips")
     ps.add_argument("--scenario", default="hover-recovery")
@@ -77,8 +87,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
+def _emulated_probe(args: argparse.Namespace) -> list[dict[str, Any]]:
+    import tempfile
+    import time
+
+    from hal.boards.loader import load_board
+    from sil.emulated.board import EmulatedOpener, still_sources
+    from sil.emulated.sysfs_pwm import FakeSysfsPwm
+
+    board = load_board(args.board)
+    with tempfile.TemporaryDirectory(prefix="mcr-probe-") as root:
+        chips: dict[int, int] = {}
+        for o in (*board.escs, *board.servos):
+            if o["driver"] == "sysfs":
+                chips[o["chip"]] = max(chips.get(o["chip"], 0), o["channel"] + 1)
+        fake = FakeSysfsPwm(root, chips)
+        opener = EmulatedOpener(board, time.monotonic_ns, still_sources(), sysfs_root=root,
+                                pwm_syscalls=fake)
+        return probe(args.board, args.timeout, outputs=not args.no_outputs, opener=opener)
+
+
 def run_probe(args: argparse.Namespace) -> int:
-    rows = probe(args.board, args.timeout, outputs=not args.no_outputs)
+    if args.emulate:
+        rows = _emulated_probe(args)
+    else:
+        rows = probe(args.board, args.timeout, outputs=not args.no_outputs)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
@@ -86,7 +119,7 @@ def run_probe(args: argparse.Namespace) -> int:
         for r in rows:
             print(f"{r['name']:14s} {r['chip']:8s} {r['where']:34s} "
                   f"{'yes' if r['answered'] else 'no':8s} {r['identity']:26s} {r['health']}"
-                  + (f"  ({r['error']})" if r["error"] and r["health"] != "OK" else ""))
+                  + (f"  ({r['error']})" if r["error"] else ""))
     sys.stdout.flush()
     ok = all(r["answered"] and r["health"] == "OK" for r in rows)
     return 0 if ok else 1

@@ -9,6 +9,7 @@ CAN is python-can's virtual bus. The chips read their physical values from ``sou
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -32,12 +33,20 @@ class Sources:
     baro: Callable[[int], BaroSample | None] | None = None
 
 
-def still_sources(temperature_c: float = 25.0, pressure_pa: float = 101325.0) -> Sources:
-    """A level vehicle at rest (gyro 0, accel -g on z, Earth field, ISA sea level)."""
+def still_sources(
+    temperature_c: float = 25.0, pressure_pa: float = 101325.0, seed: int = 0
+) -> Sources:
+    """A level vehicle at rest (gyro 0, accel -g on z, Earth field, ISA sea level), with the
+    white noise of the chips (MPU-9250 PS tables 1-2 at 1 kHz, AK8963 ~0.4 uT, MS5611
+    ~1.2 Pa at OSR 4096), so the drivers' stuck-data checks see live sensors."""
+    g = random.Random(seed).gauss
+    gn, an = 0.01 * 0.01745 * 22.4, 300e-6 * 9.80665 * 22.4  # density * sqrt(500 Hz)
     return Sources(
-        imu=lambda t: ImuSample(t, 0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.80665, temperature_c),
-        mag=lambda t: MagSample(t, 0, 0.215, 0.003, 0.414),
-        baro=lambda t: BaroSample(t, 0, pressure_pa, temperature_c),
+        imu=lambda t: ImuSample(t, 0, g(0, gn), g(0, gn), g(0, gn), g(0, an), g(0, an),
+                                -9.80665 + g(0, an), temperature_c),
+        mag=lambda t: MagSample(t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004),
+                                0.414 + g(0, 0.004)),
+        baro=lambda t: BaroSample(t, 0, pressure_pa + g(0, 1.2), temperature_c),
     )
 
 

@@ -82,6 +82,9 @@ class MpuRig:
             self.faults = self.fake.attach(0x68, self.emu)
             io = I2cRegisters(I2cBus(self.fake, "/dev/i2c-1"), 0x68)
         self.drv = Mpu9250(io, self.clock, mount, Mounting(rotation), cfg)
+        # retries are bounded by attempts here; the wall-clock budget is tested on its own
+        # (test_retry_budget) so a loaded test machine cannot change a result
+        self.drv.h.budget_ns = 10**12
 
     def tick(self, n: int = 1, dt_s: float = 0.002) -> tuple[list, list]:
         imu, mag = [], []
@@ -107,6 +110,7 @@ class BaroRig:
         self.bus = FakeI2c("/dev/i2c-3")
         self.faults = self.bus.attach(0x77, self.emu)
         self.drv = Ms5611(I2cCommands(I2cBus(self.bus, "/dev/i2c-3"), 0x77), self.clock, config)
+        self.drv.h.budget_ns = 10**12
 
     def tick(self, n: int = 1, dt_s: float = 0.002) -> list[BaroSample]:
         out = []
