@@ -77,20 +77,26 @@ def install_fences() -> str:
     global _fence_mode
     if _fence_mode is not None:
         return _fence_mode
-    machine = platform.machine().lower()
-    smp = (os.cpu_count() or 1) > 1
-    if not machine.startswith(("arm", "aarch64")):
-        _fence_mode = "tso"  # x86: hardware keeps the orders the seqlock needs
-    elif not smp:
-        _fence_mode = "uniprocessor"
-    elif _kuser_helpers_mapped():
+    mode = choose_fence_mode(platform.machine(), os.cpu_count() or 1,
+                             _kuser_helpers_mapped())
+    if mode == "kuser-dmb":
         barrier = ctypes.CFUNCTYPE(None)(_KUSER_MEMORY_BARRIER)
         ring.fence = barrier  # type: ignore[assignment]
         ring.fenced = True
-        _fence_mode = "kuser-dmb"
-    else:
-        _fence_mode = "none-smp-arm"
-    return _fence_mode
+    _fence_mode = mode
+    return mode
+
+
+def choose_fence_mode(machine: str, n_cpus: int, kuser_helpers: bool) -> str:
+    """Which barrier the seqlock needs on this machine (see the module docstring)."""
+    m = machine.lower()
+    if not m.startswith(("arm", "aarch64")):
+        return "tso"  # x86: the hardware keeps the orders the seqlock needs
+    if n_cpus <= 1:
+        return "uniprocessor"
+    if kuser_helpers and not m.startswith("aarch64"):
+        return "kuser-dmb"
+    return "none-smp-arm"
 
 
 def fence_mode() -> str:

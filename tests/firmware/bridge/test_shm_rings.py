@@ -101,6 +101,14 @@ def test_fence_mode_known() -> None:
     assert shm.fence_mode() in ("tso", "uniprocessor", "kuser-dmb", "none-smp-arm")
 
 
+def test_fence_mode_choice() -> None:
+    assert shm.choose_fence_mode("x86_64", 8, False) == "tso"
+    assert shm.choose_fence_mode("armv7l", 1, True) == "uniprocessor"  # the Overo (A8)
+    assert shm.choose_fence_mode("armv7l", 2, True) == "kuser-dmb"
+    assert shm.choose_fence_mode("armv7l", 4, False) == "none-smp-arm"
+    assert shm.choose_fence_mode("aarch64", 4, True) == "none-smp-arm"  # no 64-bit helper
+
+
 # ---- torn reads across processes ----------------------------------------------------------
 
 _PAT = struct.Struct("<HHq" + "q" * 60)  # header + 60 copies of the record number
