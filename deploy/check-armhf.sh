@@ -121,13 +121,18 @@ in_root /bin/sh -c 'printf "root: %s, %s, %s\n" "$(. /etc/os-release; echo "$PRE
 # compiled packages; pip adds the project and the pure / armv7 wheels (no compiler on the
 # board: pymavlink 2.4.50 has no armv7 wheel, its sdist builds a pure wheel when there is no
 # compiler; the build is kept in the root's pip cache for later runs).
-stamp; say "building the project wheel on the host"
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
-if ! (cd "$SRC" && python3 -m pip wheel --quiet --no-deps -w "$WORK/dist" .) > "$WORK/wheel.log" 2>&1; then
-    cat "$WORK/wheel.log"; say "FAILED: building the wheel"; return 1
+if [ -n "${MCR_ARMHF_WHEEL:-}" ]; then
+    WHEEL=$MCR_ARMHF_WHEEL  # a wheel built elsewhere (a release candidate)
+    stamp; say "using the wheel $WHEEL"
+else
+    stamp; say "building the project wheel on the host"
+    if ! (cd "$SRC" && python3 -m pip wheel --quiet --no-deps -w "$WORK/dist" .) > "$WORK/wheel.log" 2>&1; then
+        cat "$WORK/wheel.log"; say "FAILED: building the wheel"; return 1
+    fi
+    WHEEL=$(ls "$WORK"/dist/*.whl)
 fi
-WHEEL=$(ls "$WORK"/dist/*.whl)
 rm -rf "$ROOT/opt/mcr-check"
 mkdir -p "$ROOT/opt/mcr-check"
 cp "$WHEEL" "$ROOT/opt/mcr-check/"
@@ -173,18 +178,25 @@ if [ "$RUN_TESTS" = 1 ]; then
     fi
 fi
 
-# ---- mcr install into a staging root, as on the board --------------------------------------
-stamp; say "mcr install --board overo-summit.toml --root /tmp/stage; mcr uninstall --purge"
-if in_root /bin/sh -ec '
-    mkdir /tmp/stage
-    /opt/mcr/venv/bin/mcr install --board /opt/mcr-check/board.toml --root /tmp/stage | sed "s/^/  /"
-    ls -l /tmp/stage/etc/systemd/system/multi-user.target.wants/ | sed -n "s/^.* \(mcr[^ ]*\) -> /  wanted by multi-user.target: \1 -> /p"
-    /opt/mcr/venv/bin/mcr uninstall --root /tmp/stage --purge > /dev/null
-    test ! -e /tmp/stage/etc/mcr && test ! -e /tmp/stage/etc/systemd/system/mcr.target
+# ---- mcr install, as on the board (the root is the board here), then mcr uninstall ---------
+stamp; say "mcr install --board overo-summit.toml; systemd-analyze verify; mcr uninstall --purge"
+if in_root /bin/bash -eo pipefail -c '
+    mcr=/opt/mcr/venv/bin/mcr
+    $mcr uninstall --purge > /dev/null 2>&1 || true  # what a failed earlier run left
+    $mcr install --board /opt/mcr-check/board.toml | sed "s/^/  /"
+    echo "  user: $(id mcr)"
+    stat -c "  %A %U:%G %n" /etc/mcr /etc/mcr/board.toml /var/lib/mcr /var/lib/mcr/params.txt /var/log/mcr
+    echo "  mcr.target: $(systemctl is-enabled mcr.target)"
+    # the installed units against the board root'"'"'s own systemd
+    SYSTEMD_LOG_LEVEL=warning systemd-analyze verify --man=no /etc/systemd/system/mcr.target \
+        /etc/systemd/system/mcr-flight.service /etc/systemd/system/mcr-companion.service
+    echo "  systemd-analyze verify: ok"
+    $mcr uninstall --purge | sed "s/^/  /"
+    test ! -e /etc/mcr && test ! -e /etc/systemd/system/mcr.target && ! id mcr 2>/dev/null
 '; then
-    stamp; say "staged install and uninstall ok"
+    stamp; say "install and uninstall ok"
 else
-    stamp; say "FAILED: staged mcr install"; status=1
+    stamp; say "FAILED: mcr install / uninstall"; status=1
 fi
 
 # ---- 10 s lockstep SIL hover-recovery flight -----------------------------------------------

@@ -156,10 +156,17 @@ def estimate(args: argparse.Namespace) -> dict:
     base_env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     base_env |= {"PYTHONDONTWRITEBYTECODE": "1", "PYTHONNOUSERSITE": "1", "LANG": "C.UTF-8"}
 
+    # Debian's alternatives (libblas.so.3 for numpy) are absolute symlinks, which the kernel
+    # resolves on the host, not in the root: give the guest loader their real directories.
+    alt_dirs = sorted({
+        str(root / os.path.dirname(os.readlink(a)).lstrip("/"))
+        for a in (root / "etc/alternatives").iterdir()
+        if a.is_symlink() and ".so" in a.name
+    })
     with tempfile.TemporaryDirectory() as tmp:
         arm_log = Path(tmp) / "arm.log"
         arm, arm_info = run_counted(
-            [qemu_arm, "-L", str(root), "-plugin", str(plugin), "-d", "plugin", "-D", str(arm_log),
+            [qemu_arm, "-L", str(root), "-E", "LD_LIBRARY_PATH=" + ":".join(alt_dirs), "-plugin", str(plugin), "-d", "plugin", "-D", str(arm_log),
              str(py_arm)],
             base_env | {"PYTHONPATH": str(venv_site)}, ticks, empty, arm_log, wl)
         # host interpreter: the one running this script, with the source tree and its packages

@@ -199,6 +199,35 @@ def _board_loader():  # type: ignore[no-untyped-def]
     return load_board
 
 
+def installed_program() -> Path:
+    """This installation's ``mcr`` script (the venv's), never the ``/usr/local/bin`` link."""
+    own = Path(sys.prefix) / "bin" / "mcr"
+    if own.is_file():
+        return own
+    found = shutil.which("mcr")
+    if found is None:
+        raise InstallError("cannot find this installation's mcr script (is the package installed?)")
+    return Path(os.path.realpath(found))
+
+
+def device_dropins(board: bytes, name: str) -> dict[Path, bytes]:
+    """The units' ``DeviceAllow=`` drop-ins for this board (:mod:`firmware.rt.units`), keyed by
+    their path relative to the unit directory; empty in a build without the generator."""
+    try:
+        from firmware.rt import units
+    except ImportError:
+        return {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{name}.toml"  # the generator names the board file in a comment
+        path.write_bytes(board)
+        return {
+            Path("mcr-flight.service.d") / units.DROPIN_NAME: units.flight_dropin(path).encode(),
+            Path("mcr-companion.service.d") / units.DROPIN_NAME: (
+                units.companion_dropin(path).encode()
+            ),
+        }
+
+
 def default_params() -> bytes | None:
     """The parameter table's defaults in the companion's parameter-file format, or None when
     this build has no parameter table or store."""
@@ -324,7 +353,10 @@ def install(
     board = check_board_file(board_file)
     unit_dir = find_unit_dir(units)
     files = unit_files(unit_dir)
-    prog = program or Path(shutil.which("mcr") or Path(sys.prefix) / "bin" / "mcr")
+    # resolved now, before the old link goes: a link must never point at itself
+    prog = Path(os.path.realpath(program or installed_program()))
+    if prog == layout.program:
+        raise InstallError(f"{prog} is the link being installed; run this installation's own mcr")
     params = default_params()
     live = layout.root == Path("/")
     is_root = os.geteuid() == 0
@@ -368,9 +400,14 @@ def install(
             os.chown(layout.params, *ids)
         report.add(f"installed {layout.rel(layout.params)} (defaults)")
 
+    dropins = device_dropins(board, board_file.stem)
     for rel in files:
-        src = unit_dir / rel
-        put(layout.unit_dir / rel, src.read_bytes(), 0o644)
+        if rel in dropins:
+            continue  # generated for this board below, not the shipped example's
+        put(layout.unit_dir / rel, (unit_dir / rel).read_bytes(), 0o644)
+    for rel, text in dropins.items():
+        put(layout.unit_dir / rel, text, 0o644)
+        report.add("  (DeviceAllow= for the devices of this board file)")
 
     layout.program.parent.mkdir(parents=True, exist_ok=True)
     if layout.program.is_symlink() or layout.program.exists():

@@ -176,6 +176,16 @@ def test_reinstall_keeps_tuned_parameters_and_replaces_board(root, board, units)
 
 
 @needs_systemctl
+def test_reinstall_links_the_installation_not_the_old_link(root, board, units):
+    install(board, root=root, units=units)
+    install(board, root=root, units=units)
+    link = root / "usr/local/bin/mcr"
+    target = Path(os.readlink(link))
+    assert target == install_cmd.installed_program()
+    assert target != link and not target.is_symlink()
+
+
+@needs_systemctl
 def test_uninstall_reverses_install_and_keeps_data(root, board, units):
     install(board, root=root, units=units)
     (root / "var/log/mcr/flight-0001.mcap").write_bytes(b"log")
