@@ -77,6 +77,8 @@ def test_sigkill_in_flight_at_random_moments(shm_dir) -> None:  # type: ignore[n
         assert before.armed == 1 and min(before.motors[:2]) > 0.0  # spinning when killed
         _assert_safe(rc, comp, st, Verdict.DEAD)
         # Dead loop noticed within 100 ms of its last tick (pidfd wake-up, not a timeout).
+        print(f"kill {i} at +{delay:.3f} s in flight: detected "
+              f"{comp.losses[0].since_last_tick_ms:.1f} ms after the last tick")
         assert comp.losses[0].since_last_tick_ms < 100.0, comp.losses[0]
 
 
