@@ -291,9 +291,10 @@ class Companion:
         self.safe_action(self.end.status)
         rep = LossReport(verdict, st.pid, now, st.last_tick_ns)
         self.losses.append(rep)
-        print(f"mcr companion: loop {verdict.name.lower()} (pid {st.pid}, "
-              f"{rep.since_last_tick_ms:.1f} ms after its last tick): outputs made safe",
-              file=sys.stderr)
+        when = (f"{rep.since_last_tick_ms:.1f} ms after its last tick" if st.tick
+                else "during start-up")
+        print(f"mcr companion: loop {verdict.name.lower()} (pid {st.pid}, {when}): "
+              "outputs made safe", file=sys.stderr)
 
     def _await_new_loop(self, t_end: float | None) -> ProcessWatch | None:
         """Wait for a restarted RT process (new files), re-attach; None when stopping."""
