@@ -424,15 +424,24 @@ class AttitudeMekf:
         self.gravity_fused += 1
         return True
 
-    def fuse_heading(self, mx: float, my: float, mz: float) -> bool:
-        """Fuse a calibrated field sample (gauss, body FRD) as a heading. True if fused."""
+    def field_to_ned(self, mx: float, my: float, mz: float) -> tuple[float, float, float]:
+        """A body field sample (gauss, FRD) rotated into NED with the current attitude."""
         w, x, y, z = self.qw, self.qx, self.qy, self.qz
         tx = 2.0 * (y * mz - z * my)
         ty = 2.0 * (z * mx - x * mz)
         tz = 2.0 * (x * my - y * mx)
-        mn = mx + w * tx + (y * tz - z * ty)
-        me = my + w * ty + (z * tx - x * tz)
-        md = mz + w * tz + (x * ty - y * tx)
+        return (mx + w * tx + (y * tz - z * ty), my + w * ty + (z * tx - x * tz),
+                mz + w * tz + (x * ty - y * tx))
+
+    def fuse_heading(self, mx: float, my: float, mz: float) -> bool:
+        """Fuse a calibrated field sample (gauss, body FRD) taken now. True if fused."""
+        mn, me, md = self.field_to_ned(mx, my, mz)
+        return self.fuse_field_ned(mn, me, md)
+
+    def fuse_field_ned(self, mn: float, me: float, md: float) -> bool:
+        """Fuse a field already rotated into NED (with the attitude of its sample time, so the
+        delay until fusion and averaging over a rotating body cost nothing): heading, and
+        inclination when enabled. True if the heading was fused."""
         h2 = mn * mn + me * me
         if h2 < 1e-8:
             self.heading_rejected += 1

@@ -12,10 +12,11 @@ prediction and fusions) runs every EKF_DIV samples and its stages are spread ove
 consecutive IMU ticks of the cycle so that no single tick carries all of it::
 
     phase 0: attitude covariance prediction + gravity fusion (+ stillness / boot gyro cal)
-    phase 1: magnetometer heading fusion (newest queued sample)
-    phase 2: vertical prediction + baro fusion
-    phase 3: horizontal prediction, state buffer, position-fix fusion (latency compensated)
-    phase 4: health checks
+    phase 1: magnetometer fusion (every EKF_MAG_DIV-th cycle, mean of the queued samples)
+    phase 2: vertical prediction + baro fusion          } every EKF_NAV_DIV-th cycle
+    phase 3: horizontal prediction, state buffer,       } (newest baro sample and fix)
+             position-fix fusion (latency compensated)  }
+    phase 4: health checks (every 4th cycle)
 
 (with EKF_DIV < 5 the later phases share the last tick).
 
@@ -43,6 +44,7 @@ from firmware.state import EstimatorState
 from hal.frames import G
 from hal.types import BaroSample, BatterySample, ImuSample, MagSample, PositionSample
 
+_HEALTH_DIV = 4
 _MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
 _P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
 
@@ -107,6 +109,8 @@ class Estimator:
         self.mag_w = (xx, xy, xz, xy, yy, yz, xz, yz, zz)
         self.mag_mot = (p("CAL_MAG_MOT_X"), p("CAL_MAG_MOT_Y"), p("CAL_MAG_MOT_Z"))
         self.mag_field = p("EKF_MAG_FIELD")
+        self.mag_div = max(1, int(p("EKF_MAG_DIV")))
+        self.nav_div = max(1, int(p("EKF_NAV_DIV")))
         self.mag_ftol = p("EKF_MAG_FTOL")
         self.init_time = p("EKF_INIT_TIME")
         self.mag_wait = p("EKF_MAG_WAIT")
@@ -150,8 +154,9 @@ class Estimator:
         self._init_n = 0
         self._init_t = 0.0
         # queued samples (newest wins)
-        self._mag_pending = False
-        self._mag = (0.0, 0.0, 0.0)
+        self._mag_sum = [0.0, 0.0, 0.0]  # NED field samples since the last fusion
+        self._mag_n = 0
+        self._mag_cycle = 0
         self._mag_seen = False
         self._mag_ns = 0
         self._mag_bad_cycle = False
@@ -173,6 +178,9 @@ class Estimator:
         self._s_mark = [0.0] * 6
         self._health_t = 0.0
         self._flags = _F_NOT_INIT
+        self._health_count = 0
+        self._nav_count = 0
+        self._nav_skip = False
         self._build_schedule()
 
     def _build_schedule(self) -> None:
@@ -271,11 +279,18 @@ class Estimator:
         mx = w[0] * x + w[1] * y + w[2] * z
         my = w[3] * x + w[4] * y + w[5] * z
         mz = w[6] * x + w[7] * y + w[8] * z
-        self._mag = (mx, my, mz)
-        self._mag_pending = True
         self._mag_seen = True
         self._mag_ns = s.timestamp_ns
-        if not self.att.initialised:
+        att = self.att
+        if att.initialised:
+            # Into NED with the attitude of (about) the sample time; averaged until fused.
+            n, e, d = att.field_to_ned(mx, my, mz)
+            acc = self._mag_sum
+            acc[0] += n
+            acc[1] += e
+            acc[2] += d
+            self._mag_n += 1
+        else:
             si = self._init_mag
             si[0] += mx
             si[1] += my
@@ -340,7 +355,6 @@ class Estimator:
             mag = (m[0] * k, m[1] * k, m[2] * k)
         self.att.initialise(si[0] / n, si[1] / n, si[2] / n, mag, self.gyr_off,
                             self.bias_init_std)
-        self._mag_pending = False
         a = self.att
         self._v_mark_t = self._h_mark_t = self._s_mark_t = a.cum_t
 
@@ -371,21 +385,40 @@ class Estimator:
                 B[i] = 0.0
 
     def _mag_step(self) -> None:
-        if not self._mag_pending:
+        # Fused every EKF_MAG_DIV-th cycle as the mean of the NED samples since the last
+        # fusion (the same information as one fusion per sample, at a fraction of the cost).
+        c = self._mag_cycle + 1
+        if c < self.mag_div:
+            self._mag_cycle = c
             return
-        self._mag_pending = False
-        mx, my, mz = self._mag
+        n = self._mag_n
+        if n == 0:
+            return
+        self._mag_cycle = 0
+        acc = self._mag_sum
+        k = 1.0 / n
+        mn, me, md = acc[0] * k, acc[1] * k, acc[2] * k
+        acc[0] = acc[1] = acc[2] = 0.0
+        self._mag_n = 0
         f = self.mag_field
         if f > 0.0:
-            n = math.sqrt(mx * mx + my * my + mz * mz)
-            if abs(n - f) > self.mag_ftol * f:
+            n2 = mn * mn + me * me + md * md
+            lo, hi = (1.0 - self.mag_ftol) * f, (1.0 + self.mag_ftol) * f
+            if not lo * lo < n2 < hi * hi:
                 self._mag_bad_cycle = True
                 self.att.heading_rejected += 1
                 return
-        if not self.att.fuse_heading(mx, my, mz):
+        if not self.att.fuse_field_ned(mn, me, md):
             self._mag_bad_cycle = True
 
     def _vertical_step(self) -> None:
+        c = self._nav_count + 1
+        if c < self.nav_div:
+            self._nav_count = c
+            self._nav_skip = True
+            return
+        self._nav_count = 0
+        self._nav_skip = False
         a = self.att
         T = a.cum_t - self._v_mark_t
         ad = (a.cum_vd - self._v_mark_vd) / T if T > 0.0 else 0.0
@@ -397,6 +430,8 @@ class Estimator:
             v.fuse_baro(self._baro_alt)
 
     def _horizontal_step(self) -> None:
+        if self._nav_skip:
+            return
         a = self.att
         T = a.cum_t - self._h_mark_t
         if T > 0.0:
@@ -428,6 +463,13 @@ class Estimator:
                 self._pos_bad_cycle = True
 
     def _health_step(self) -> None:
+        # Every HEALTH_DIV-th cycle (25 Hz at 100 Hz): the checks have 0.5-1 s time
+        # constants; the per-cycle rejection marks accumulate until then.
+        c = self._health_count + 1
+        if c < _HEALTH_DIV:
+            self._health_count = c
+            return
+        self._health_count = 0
         a = self.att
         T = a.cum_t - self._health_t
         self._health_t = a.cum_t

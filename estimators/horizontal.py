@@ -69,13 +69,14 @@ class HorizontalKf:
         if T <= 0.0:
             return
         h = 0.5 * T * T
-        self.pn += self.vn * T + a_n * h
-        self.vn += a_n * T
-        self.pe += self.ve * T + a_e * h
-        self.ve += a_e * T
-        p00, p01, p11 = self.p00, self.p01, self.p11
+        vn, ve = self.vn, self.ve
+        self.pn += vn * T + a_n * h
+        self.vn = vn + a_n * T
+        self.pe += ve * T + a_e * h
+        self.ve = ve + a_e * T
+        p01, p11 = self.p01, self.p11
         q = self.sa2
-        p00 = p00 + 2.0 * T * p01 + T * T * p11 + q * T * T * T / 3.0
+        p00 = self.p00 + 2.0 * T * p01 + T * T * p11 + q * T * h * (2.0 / 3.0)
         p01 = p01 + T * p11 + q * h
         p11 = p11 + q * T
         if p00 > 1.0e8:  # dead-reckoning for a long time: keep the numbers finite
@@ -91,10 +92,15 @@ class HorizontalKf:
         if self._count < self._n:
             self._count += 1
         self._t[i] = t_ns
-        self._pn[i], self._vn[i] = self.pn, self.vn
-        self._pe[i], self._ve[i] = self.pe, self.ve
-        self._d[i], self._vd[i] = down_m, vel_down_m_s
-        self._c00[i], self._c01[i], self._c11[i] = self.p00, self.p01, self.p11
+        self._pn[i] = self.pn
+        self._vn[i] = self.vn
+        self._pe[i] = self.pe
+        self._ve[i] = self.ve
+        self._d[i] = down_m
+        self._vd[i] = vel_down_m_s
+        self._c00[i] = self.p00
+        self._c01[i] = self.p01
+        self._c11[i] = self.p11
         self.now_ns = t_ns
 
     def _find(self, t_ns: int) -> int:
@@ -180,13 +186,9 @@ class HorizontalKf:
         self.p01 -= u0 * c01 / S
         self.p11 -= c01 * c01 / S
         # Guard against round-off making the covariance indefinite.
-        if self.p00 < 1e-12:
-            self.p00 = 1e-12
-        if self.p11 < 1e-12:
-            self.p11 = 1e-12
-        lim = math.sqrt(self.p00 * self.p11)
-        if self.p01 > lim:
-            self.p01 = lim
-        elif self.p01 < -lim:
-            self.p01 = -lim
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
+            p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
+            self.p00, self.p11 = p00, p11
+            self.p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
         return ratio

@@ -55,6 +55,10 @@ PARAMS: tuple[ParamDef, ...] = (
     _i("EKF_MAG_INCL", 1, 0, 1, "", "also fuse the field inclination (3-D field)"),
     _f("EKF_MAG_FIELD", 0.0, 0.0, 2.0, "gauss", "expected field strength (0: learn)"),
     _f("EKF_MAG_FTOL", 0.25, 0.01, 1.0, "", "mag rejected when |B| off by this frac"),
+    _i("EKF_MAG_DIV", 2, 1, 10, "", "filter cycles per magnetometer fusion"),
+    # 50 Hz altitude/position (a 0.45 kg vehicle's position loop has ~1-2 Hz bandwidth):
+    # the newest baro sample and fix of each nav cycle are fused, older ones dropped.
+    _i("EKF_NAV_DIV", 2, 1, 10, "", "filter cycles per altitude/position cycle"),
     _i("EKF_DIV", 5, 1, 50, "", "IMU samples per filter cycle (500/5 = 100 Hz)"),
     _f("EKF_DT_MIN", 2.0e-4, 1.0e-5, 0.01, "s", "smallest accepted IMU dt"),
     _f("EKF_DT_MAX", 0.02, 1.0e-3, 0.5, "s", "IMU dt clamp (missed samples)"),
