@@ -94,7 +94,9 @@ class FlightLoop:
         self.est = EstimatorState()
         self.sp = Setpoint()
         self.ctrl = ControlOutput()
-        self.act = ActuatorCommand()
+        self.act = ActuatorCommand(
+            n_motors=vehicle.rotor.count, n_servos=2 if vehicle.fins is not None else 0
+        )
         self.out = out_ring
         self.inp = in_ring
         self.tick_count = 0
@@ -105,6 +107,8 @@ class FlightLoop:
         self._idle = float(params["MOT_IDLE_FRAC"])
         self._land_speed = float(params["LAND_SPEED"])
         self._still_ticks = 0
+        self._health_now = [0] * 7
+        self._health_sent = [-1] * 7
         self.reject_count = 0
         self.last_result = Result.UNCHANGED
         params.subscribe(self._on_param)
@@ -280,6 +284,7 @@ class FlightLoop:
                 hal.servos.write(sv)
         if out is not None:
             self._telemetry(now, int(mode))
+            self._health(now)
         self.tick_count += 1
 
     def _landing_setpoint(self, now: int) -> None:
@@ -302,6 +307,25 @@ class FlightLoop:
             self._still_ticks = 0
             self._event(now, Event.MODE, 0, float(self.modes.mode))
 
+    def _health(self, now: int) -> None:
+        """HEALTH record when any device's health changes, and at 1 Hz."""
+        hal = self.hal
+        absent = Health.ABSENT
+        h = self._health_now
+        h[0] = hal.imu.health()
+        h[1] = hal.mag.health() if hal.mag is not None else absent
+        h[2] = hal.baro.health() if hal.baro is not None else absent
+        h[3] = hal.position.health() if hal.position is not None else absent
+        h[4] = hal.escs.health()
+        h[5] = hal.servos.health() if hal.servos is not None else absent
+        h[6] = 0 if self.estimator.initialised else 1
+        if h != self._health_sent or self.tick_count % self.rate_hz == 0:
+            self._health_sent[:] = h
+            self.seq = (self.seq + 1) & 0xFFFF
+            self.out.write(  # type: ignore[union-attr]
+                self._spec[Kind.HEALTH], Kind.HEALTH, self.seq, now, h[0], h[1], h[2], h[3],
+                h[4], h[5], h[6], self.estimator.rejected & 0xFFFFFFFF)
+
     def _telemetry(self, now: int, mode: int) -> None:
         st, sp, c, a = self.est, self.sp, self.ctrl, self.act
         it = c.internals
@@ -314,7 +338,8 @@ class FlightLoop:
             st.vel_d_m_s, sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad, c.thrust_n,
             c.tau_x_nm, c.tau_y_nm, c.tau_z_nm, mo[0], mo[1],
             mo[2] if len(mo) > 2 else 0.0, mo[3] if len(mo) > 3 else 0.0,
-            sv[0], sv[1], sv[2] if len(sv) > 2 else 0.0, sv[3] if len(sv) > 3 else 0.0,
+            sv[0] if sv else 0.0, sv[1] if len(sv) > 1 else 0.0,
+            sv[2] if len(sv) > 2 else 0.0, sv[3] if len(sv) > 3 else 0.0,
             it[0], it[1], it[2], it[3], it[4], it[5], it[6], it[7], it[8], it[9], it[10],
             it[11], it[12], it[13], it[14], it[15],
         )

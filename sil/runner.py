@@ -191,6 +191,12 @@ class Flight:
             tr.motors.append((self.loop.act.motors[0], self.loop.act.motors[1]))
             tr.servos.append((self.loop.act.servos[0], self.loop.act.servos[1]))
 
+    def finish(self) -> None:
+        """Hand the last records to the services and close them (flush the log)."""
+        if self.pump is not None:
+            self.pump.poll(self.backend.t_ns)
+            self.pump.close()
+
     def _evaluate_ground(self) -> None:
         m, gs, t = self.backend.model, self.ground, self.t_s
         assert gs is not None
@@ -337,6 +343,8 @@ def run_scenario(
     t0 = time.perf_counter()
     flight.run(duration, progress=progress)
     wall = time.perf_counter() - t0
-    for s in services:
-        s.close()
-    return flight.summary(duration, wall), flight
+    flight.finish()
+    summary = flight.summary(duration, wall)
+    if flight.pump is not None:
+        summary["records_dropped"] = flight.pump.dropped
+    return summary, flight

@@ -23,6 +23,7 @@ class Kind(IntEnum):
     POSITION = 5
     EVENT = 6
     TIMING = 7
+    HEALTH = 8  # HAL device health (hal.types.Health per role), on change and at 1 Hz
     COMMAND = 32  # companion -> loop
     PARAM_SET = 33  # companion -> loop
 
@@ -89,6 +90,11 @@ SPECS: dict[Kind, RecordSpec] = {
     Kind.EVENT: RecordSpec(Kind.EVENT, ("code", "severity", "arg"), "HBd"),
     Kind.TIMING: RecordSpec(
         Kind.TIMING, TIMING_FIELDS, "QQQQII" + "q" * 5 + "Q" * 20
+    ),
+    Kind.HEALTH: RecordSpec(
+        Kind.HEALTH,
+        ("imu", "mag", "baro", "position", "escs", "servos", "estimator", "rejected"),
+        "BBBBBBBI",
     ),
     Kind.COMMAND: RecordSpec(
         Kind.COMMAND, ("command", "p1", "p2", "p3", "p4", "p5", "p6", "p7"), "H" + "d" * 7

@@ -43,6 +43,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--physics-hz", type=int, default=500, help="physics rate, >= 500 Hz")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="write the flight's MCAP log here (default: ./logs)")
+    p.add_argument("--no-log", action="store_true", help="do not write a flight log")
+    p.add_argument("--replay", type=Path, default=None, metavar="FILE.mcap",
+                   help="feed a logged flight's sensor samples to the firmware and check that "
+                        "it reproduces the logged outputs bit-exactly")
+    p.add_argument("--realtime", action="store_true",
+                   help="run the RT loop and companion processes against the wall clock")
     p.set_defaults(func=run)
 
 
@@ -86,9 +94,31 @@ def write_json_atomic(path: Path, data: object) -> None:
         raise McrError(f"cannot write summary {path}: {exc.strerror}") from None
 
 
+def _replay(path: Path) -> int:
+    from firmware.logs.replay import replay
+
+    result = replay(str(path))
+    print(json.dumps(result.as_dict(), indent=2))
+    return 0 if result.bit_exact else 1
+
+
+def _logger(args: argparse.Namespace, params, vehicle_name: str):  # type: ignore[no-untyped-def]
+    from firmware.companion.logger import SIL_LOG_DIR, McapLogger
+
+    log_dir = args.log_dir if args.log_dir is not None else Path(SIL_LOG_DIR)
+    return McapLogger(log_dir, params=params, metadata={
+        "airframe": vehicle_name, "scenario": args.scenario, "seed": str(args.seed)})
+
+
 def run(args: argparse.Namespace) -> int:
     if args.list:
         return _list()
+    if args.replay is not None:
+        return _replay(args.replay)
+    if args.realtime:
+        from firmware.rt.realtime_sil import run_realtime_sil
+
+        return int(run_realtime_sil(args) or 0)
     from firmware.airframe import load_vehicle
     from sil.runner import run_scenario
     from sil.scenarios import SCENARIOS
@@ -103,9 +133,17 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.quiet and sys.stderr.isatty()
     if not args.quiet:
         print(f"mcr sil: scenario {args.scenario}, seed {args.seed}", file=sys.stderr)
+    services = []
+    if not args.no_log:
+        services.append(_logger(args, params, vehicle.airframe if vehicle else "mcr"))
     summary, _ = run_scenario(args.scenario, args.duration, seed=args.seed, vehicle=vehicle,
-                              params=params, physics_hz=args.physics_hz, progress=progress)
+                              params=params, physics_hz=args.physics_hz, progress=progress,
+                              services=services)
     print_result(summary)
+    for svc in services:
+        status = getattr(svc, "status", None)
+        if status is not None and status.path:
+            print(f"log: {status.path} ({status.state.name.lower()})")
     if args.summary is not None:
         write_json_atomic(args.summary, summary)
         print(f"summary: {args.summary}")
@@ -114,6 +152,12 @@ def run(args: argparse.Namespace) -> int:
 
 def print_result(s: dict) -> None:
     verdict = "PASSED" if s["passed"] else "FAILED"
+    if "settle_time_s" not in s:  # other scenario kinds print their summary as it is
+        print(f"{s['scenario']}: {verdict}")
+        for k, v in s.items():
+            if k not in ("scenario", "passed"):
+                print(f"  {k}: {v}")
+        return
     st, fa, mx = s["settle_time_s"], s["final_abs_deg"], s["max_abs_deg"]
     print(f"{s['scenario']}: {verdict} ({s['duration_s']:g} s simulated, "
           f"{s['real_time_factor']}x real time)")

@@ -49,7 +49,7 @@ def test_malformed_vehicle_files(tmp_path):
         "string": text.replace("mass_kg = 0.45", 'mass_kg = "heavy"'),
     }
     good.write_text(text)
-    assert main(["sil", "--vehicle", str(good), "--duration", "0.5", "--quiet"]) in (0, 1)
+    assert main(["sil", "--vehicle", str(good), "--duration", "0.5", "--quiet", "--no-log"]) in (0, 1)
     for name, body in cases.items():
         p = tmp_path / f"{name.replace(' ', '_')}.toml"
         p.write_text(body)
@@ -64,11 +64,17 @@ def test_list_and_summary(tmp_path):
     assert r.returncode == 0 and "hover-recovery" in r.stdout
     out = tmp_path / "s.json"
     r = run("sil", "--scenario", "hover-recovery", "--duration", "6", "--summary", str(out),
-            "--quiet")
+            "--quiet", "--log-dir", str(tmp_path / "logs"))
     assert r.returncode == 0, r.stderr
     s = json.loads(out.read_text())
     assert s["scenario"] == "hover-recovery" and s["passed"] and s["seed"] == 0
     assert "PASSED" in r.stdout
+    logs = list((tmp_path / "logs").glob("*.mcap"))
+    assert len(logs) == 1
+    # the logged flight replays bit-exactly through the firmware
+    r = run("sil", "--replay", str(logs[0]))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert json.loads(r.stdout)["bit_exact"] is True
 
 
 def test_bench_loop_json():
