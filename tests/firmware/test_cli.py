@@ -49,7 +49,8 @@ def test_malformed_vehicle_files(tmp_path):
         "string": text.replace("mass_kg = 0.45", 'mass_kg = "heavy"'),
     }
     good.write_text(text)
-    assert main(["sil", "--vehicle", str(good), "--duration", "0.5", "--quiet", "--no-log"]) in (0, 1)
+    argv = ["sil", "--vehicle", str(good), "--duration", "0.5", "--quiet", "--no-log"]
+    assert main(argv) in (0, 1)
     for name, body in cases.items():
         p = tmp_path / f"{name.replace(' ', '_')}.toml"
         p.write_text(body)
