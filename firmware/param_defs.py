@@ -57,7 +57,7 @@ _EXTRA = (
     "firmware.quad_params",
     "firmware.mavlink_params",
     "firmware.rt_params",
-    "firmware.log_params",
+    "firmware.logs.log_params",
 )
 
 

@@ -106,8 +106,14 @@ def _logger(args: argparse.Namespace, params, vehicle_name: str):  # type: ignor
     from firmware.companion.logger import SIL_LOG_DIR, McapLogger
 
     log_dir = args.log_dir if args.log_dir is not None else Path(SIL_LOG_DIR)
-    return McapLogger(log_dir, params=params, metadata={
-        "airframe": vehicle_name, "scenario": args.scenario, "seed": str(args.seed)})
+    return McapLogger(
+        log_dir, params=params,
+        flush_interval_s=params["LOG_FLUSH_MS"] / 1000.0,
+        retry_interval_s=params["LOG_RETRY_MS"] / 1000.0,
+        backlog_limit_bytes=int(params["LOG_BACKLOG_KB"]) * 1024,
+        pose_rate_hz=float(params["LOG_POSE_HZ"]),
+        metadata={"airframe": vehicle_name, "scenario": args.scenario, "seed": str(args.seed)},
+    )
 
 
 def run(args: argparse.Namespace) -> int:
