@@ -82,6 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ps.add_argument("--duration", type=float, default=None, help="seconds after release")
     ps.add_argument("--seed", type=int, default=0)
     ps.add_argument("--board", default="overo-summit", help="board file the emulation follows")
+    ps.add_argument("--fault", action="append", default=[], metavar="DEVICE:KIND:T[:S]",
+                    help="inject a bus fault T s after release: KIND eio|timeout (for S "
+                         "seconds, default 0.02), vanish, restore, stuck; e.g. imu0:eio:4:0.05")
     ps.add_argument("--json", action="store_true", help="print the JSON summary")
     ps.set_defaults(func=run_sil)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
@@ -126,10 +129,11 @@ def run_probe(args: argparse.Namespace) -> int:
 
 
 def run_sil(args: argparse.Namespace) -> int:
-    from sil.emulated.backend import run_emulated_scenario
+    from sil.emulated.backend import FaultEvent, run_emulated_scenario
 
+    faults = [FaultEvent.parse(f) for f in args.fault]
     summary = run_emulated_scenario(args.scenario, args.duration, seed=args.seed,
-                                    board=args.board)
+                                    board=args.board, faults=faults)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -139,7 +143,8 @@ def run_sil(args: argparse.Namespace) -> int:
             print_result(summary)
         except (ImportError, KeyError):
             print(json.dumps(summary, indent=2))
-        hal = summary.get("hal", {})
-        for name, c in hal.items():
+        for f in summary.get("faults", []):
+            print(f"  fault at {f['t_s']} s: {f['fault']}")
+        for name, c in summary.get("hal", {}).items():
             print(f"  {name}: {c}")
     return 0 if summary.get("passed") else 1

@@ -18,10 +18,15 @@ simulated time advances by the bring-up duration, rounded up to whole loop perio
 from __future__ import annotations
 
 import dataclasses
+import errno
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from firmware.airframe import Vehicle
+from firmware.errors import ScenarioError
 from hal.boards.loader import BoardFile, load_board
 from hal.linux.board import LinuxBoard, open_board
 from sil.backend import SilBackend, SilOptions
@@ -105,16 +110,89 @@ def create_emulated_backend(
     return EmulatedSilBackend(vehicle, options, board)
 
 
+@dataclass(frozen=True, slots=True)
+class FaultEvent:
+    """A bus fault injected at ``t_s`` after release into device ``device`` of the board.
+
+    kinds: ``eio`` / ``timeout`` (every transaction fails with EIO / ETIMEDOUT for
+    ``duration_s``), ``vanish`` (the device stops answering: NAK on I2C, floating MISO on
+    SPI), ``restore``, ``stuck`` (the chip repeats its last data).
+    """
+
+    t_s: float
+    device: str
+    kind: str
+    duration_s: float = 0.02
+
+    @staticmethod
+    def parse(text: str) -> FaultEvent:
+        """``DEVICE:KIND:T[:SECONDS]``, e.g. ``imu0:eio:5.0:0.05``."""
+        parts = text.split(":")
+        if len(parts) not in (3, 4) or parts[1] not in _FAULT_KINDS:
+            raise ScenarioError(
+                f"fault {text!r}: expected DEVICE:KIND:T[:SECONDS] with KIND one of "
+                f"{', '.join(_FAULT_KINDS)}"
+            )
+        try:
+            return FaultEvent(float(parts[2]), parts[0], parts[1],
+                              float(parts[3]) if len(parts) == 4 else 0.02)
+        except ValueError:
+            raise ScenarioError(f"fault {text!r}: T and SECONDS must be numbers") from None
+
+
+_FAULT_KINDS = ("eio", "timeout", "vanish", "restore", "stuck")
+
+
+def _check(be: EmulatedSilBackend, ev: FaultEvent) -> None:
+    op = be.opener
+    if ev.device not in op.chips:
+        known = ", ".join(sorted(op.chips))
+        raise ScenarioError(f"fault on {ev.device!r}: no such emulated device (known: {known})")
+    if ev.kind not in ("stuck", "restore") and ev.device not in op.faults:
+        raise ScenarioError(
+            f"fault on {ev.device!r}: it sits behind another chip (no bus of its own); "
+            f"only 'stuck' and 'restore' apply to it"
+        )
+
+
+def _apply(be: EmulatedSilBackend, ev: FaultEvent) -> None:
+    faults = be.opener.faults.get(ev.device)
+    chip = be.opener.chips[ev.device]
+    if ev.kind == "eio" and faults is not None:
+        faults.fail_for(ev.duration_s, errno.EIO)
+    elif ev.kind == "timeout" and faults is not None:
+        faults.fail_for(ev.duration_s, errno.ETIMEDOUT)
+    elif ev.kind == "vanish" and faults is not None:
+        faults.vanish()
+    elif ev.kind == "restore":
+        if faults is not None:
+            faults.restore()
+        chip.stuck = False
+    elif ev.kind == "stuck":
+        chip.stuck = True
+
+
 def run_emulated_scenario(
-    name: str, duration_s: float | None = None, seed: int = 0, board: str | Path = "overo-summit"
+    name: str,
+    duration_s: float | None = None,
+    seed: int = 0,
+    board: str | Path = "overo-summit",
+    faults: Sequence[FaultEvent] = (),
 ) -> dict[str, Any]:
     """A lockstep SIL flight of scenario ``name`` through the emulated board's drivers.
 
     Until ``sil.runner.Flight`` takes a backend factory, the runner's ``SilBackend`` name is
     swapped for the duration of the construction (single-threaded, restored in ``finally``).
+    ``faults`` are applied at their times after release; the summary gets each device's
+    health and counters at the end.
     """
     import sil.runner as runner
+    from sil.scenarios import get_scenario
 
+    scenario = get_scenario(name)
+    duration = scenario.default_duration_s if duration_s is None else duration_s
+    if not duration >= 0.0:
+        raise ScenarioError(f"duration must be >= 0 s, got {duration}")
     original = runner.SilBackend
 
     def factory(vehicle: Vehicle, opts: SilOptions) -> EmulatedSilBackend:
@@ -122,12 +200,28 @@ def run_emulated_scenario(
 
     runner.SilBackend = factory  # type: ignore[misc, assignment]
     try:
-        summary, flight = runner.run_scenario(name, duration_s, seed=seed)
+        flight = runner.Flight(scenario, seed=seed)
     finally:
         runner.SilBackend = original  # type: ignore[misc]
     be = flight.backend
     assert isinstance(be, EmulatedSilBackend)
+    for ev in faults:
+        _check(be, ev)
+    pending = sorted(faults, key=lambda e: e.t_s)
+    end_ns = flight.release_ns + int(round(duration * 1e9))
+    t0 = time.perf_counter()
+    health_log: list[dict[str, Any]] = []
+    while be.t_ns < end_ns:
+        while pending and flight.t_s >= pending[0].t_s:
+            ev = pending.pop(0)
+            _apply(be, ev)
+            health_log.append({"t_s": round(flight.t_s, 3), "fault": f"{ev.device}:{ev.kind}"})
+        flight.step()
+    wall = time.perf_counter() - t0
+    summary = flight.summary(duration, wall)
     summary["hal_backend"] = "emulated"
     summary["bring_up_s"] = round(be.bring_up_ns * 1e-9, 4)
     summary["hal"] = be.device_report()
+    if faults:
+        summary["faults"] = health_log
     return summary

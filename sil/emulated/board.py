@@ -93,17 +93,19 @@ class EmulatedOpener(BusOpener):
     def _attach(self, spec: dict[str, Any], emu: Any) -> None:
         self.chips[spec["name"]] = emu
         if spec["bus"] == "spi":
-            dev = FakeSpi(emu, path=spec["device"])
+            dev = FakeSpi(emu, path=spec["device"], clock=self.clock)
             self.spi_devs[spec["device"]] = dev
             self.faults[spec["name"]] = dev.faults
         else:
-            bus = self.i2c_buses.setdefault(spec["device"], FakeI2c(spec["device"]))
+            bus = self.i2c_buses.setdefault(spec["device"],
+                                            FakeI2c(spec["device"], self.clock))
             self.faults[spec["name"]] = bus.attach(spec["address"], emu)
 
     def i2c(self, path: str) -> Any:
         bus = self.i2c_buses.get(path)
         if bus is None:
-            bus = self.i2c_buses[path] = FakeI2c(path)  # nothing on it: every address NAKs
+            # nothing on this adapter: every address NAKs
+            bus = self.i2c_buses[path] = FakeI2c(path, self.clock)
         return bus
 
     def spi(self, path: str, mode: int, speed_hz: int) -> Any:

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import errno
+from collections.abc import Callable
 from typing import Protocol
 
 from periphery import I2CError, SPIError
@@ -28,17 +29,27 @@ class SpiTarget(Protocol):
 class Faults:
     """Faults of one device (or of a whole bus)."""
 
-    __slots__ = ("burst", "burst_errno", "vanished", "transactions")
+    __slots__ = ("burst", "burst_errno", "vanished", "transactions", "clock", "until_ns")
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], int] | None = None) -> None:
         self.burst = 0
         self.burst_errno = errno.EIO
         self.vanished = False
         self.transactions = 0
+        self.clock = clock
+        self.until_ns = 0
 
     def fail_next(self, n: int, err: int = errno.EIO) -> None:
         """The next ``n`` transactions fail with ``err`` (EIO burst, ETIMEDOUT burst...)."""
         self.burst = n
+        self.burst_errno = err
+
+    def fail_for(self, seconds: float, err: int = errno.EIO) -> None:
+        """Every transaction fails with ``err`` for ``seconds`` of the emulated clock
+        (interference, a bus stuck low for a while)."""
+        if self.clock is None:
+            raise RuntimeError("fail_for needs a clock (give the fake bus one)")
+        self.until_ns = self.clock() + int(seconds * 1e9)
         self.burst_errno = err
 
     def vanish(self) -> None:
@@ -47,6 +58,7 @@ class Faults:
     def restore(self) -> None:
         self.vanished = False
         self.burst = 0
+        self.until_ns = 0
 
     def take(self) -> int:
         """0, or the errno this transaction fails with (consumes one burst entry)."""
@@ -54,21 +66,24 @@ class Faults:
         if self.burst > 0:
             self.burst -= 1
             return self.burst_errno
+        if self.until_ns and self.clock is not None and self.clock() < self.until_ns:
+            return self.burst_errno
         return 0
 
 
 class FakeI2c:
     """Stand-in for ``periphery.I2C`` on one adapter."""
 
-    def __init__(self, path: str = "/dev/i2c-fake") -> None:
+    def __init__(self, path: str = "/dev/i2c-fake", clock: Callable[[], int] | None = None):
         self.devpath = path
+        self.clock = clock
         self.targets: dict[int, I2cTarget] = {}
         self.faults: dict[int, Faults] = {}
         self.bytes_moved = 0
 
     def attach(self, addr: int, target: I2cTarget) -> Faults:
         self.targets[addr] = target
-        f = self.faults[addr] = Faults()
+        f = self.faults[addr] = Faults(self.clock)
         return f
 
     def transfer(self, address: int, messages: list) -> None:
@@ -97,11 +112,14 @@ class FakeI2c:
 class FakeSpi:
     """Stand-in for ``periphery.SPI`` on one chip select."""
 
-    def __init__(self, target: SpiTarget, max_speed: int = 1_000_000, path: str = "spi-fake"):
+    def __init__(
+        self, target: SpiTarget, max_speed: int = 1_000_000, path: str = "spi-fake",
+        clock: Callable[[], int] | None = None,
+    ) -> None:
         self.target = target
         self.max_speed = max_speed
         self.devpath = path
-        self.faults = Faults()
+        self.faults = Faults(clock)
         self.bytes_moved = 0
 
     def transfer(self, data: bytes | bytearray | list) -> bytes:

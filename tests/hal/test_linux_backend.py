@@ -129,3 +129,33 @@ def test_dead_baro_keeps_the_hal_with_baro_failed(tmp_path):
         clk.advance_s(0.002)
         assert hal.baro.read() is None  # no exception reaches the loop
     hal.extra["board"].close()
+
+
+def test_dronecan_board_on_the_virtual_bus():
+    import can
+
+    from hal.boards import load_board
+    from sil.emulated.dronecan_esc import EmulatedCanEsc
+
+    clk = Clock()
+    board = load_board("overo-summit-can")
+    op = EmulatedOpener(board, clk, _truth_sources(Truth()), can_channel="mcr-can-board-test")
+    esc_bus = can.Bus(interface="virtual", channel="mcr-can-board-test")
+    try:
+        hal = create_backend(board, clock=clk, opener=op, wait=lambda s: clk.advance_s(s))
+        upper, lower = EmulatedCanEsc(esc_bus, 20, 0), EmulatedCanEsc(esc_bus, 21, 1)
+        upper.poll()
+        assert upper.commands and upper.commands[-1] == [0, 0]  # safe at start-up
+        hal.escs.write([0.25, 0.75], True)
+        upper.poll()
+        assert upper.commands[-1] == [2048, 6143]
+        upper.send_status(rpm=3000)
+        lower.send_status(rpm=9000)
+        hal.escs.write([0.25, 0.75], True)
+        assert sorted((s.index, s.rpm) for s in hal.escs.status()) == [(0, 3000.0), (1, 9000.0)]
+        hal.safe_outputs()
+        upper.poll()
+        assert upper.commands[-1] == [0, 0]
+        hal.extra["board"].close()
+    finally:
+        esc_bus.shutdown()

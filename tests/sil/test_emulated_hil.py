@@ -33,3 +33,24 @@ def test_emulated_backend_replaces_only_the_sensor_roles():
             got += 1
             assert abs(s.accel_z_m_s2 + 9.8) < 1.0
     assert got == 50 and be.hal.imu.health() is Health.OK
+
+
+def test_hover_recovery_survives_bus_faults_mid_flight():
+    from sil.emulated.backend import FaultEvent
+
+    faults = [
+        FaultEvent(1.0, "imu0", "eio", 0.03),  # 30 ms of EIO: IMU FAILED, back in ~50 ms
+        FaultEvent(2.0, "baro0", "vanish"),  # barometer gone (NAK)...
+        FaultEvent(3.0, "baro0", "restore"),  # ...and back
+        FaultEvent(3.5, "imu0.mag", "stuck"),
+    ]
+    summary = run_emulated_scenario("hover-recovery", duration_s=6.0, seed=3, faults=faults)
+    assert summary["passed"], summary
+    hal = summary["hal"]
+    assert hal["imu0"]["bus_errors"] > 0 and hal["imu0"]["health"] == "OK"
+    assert hal["baro0"]["bus_errors"] > 0 and hal["baro0"]["health"] == "OK"
+    # a stuck AK8963 repeats its data; behind the I2C master that reads as "no new data"
+    assert hal["imu0.mag"]["health"] == "DEGRADED"
+    assert hal["imu0.mag"]["flags"] in ("STUCK", "STALE")
+    assert [f["fault"] for f in summary["faults"]] == [
+        "imu0:eio", "baro0:vanish", "baro0:restore", "imu0.mag:stuck"]

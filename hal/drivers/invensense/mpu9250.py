@@ -190,6 +190,7 @@ class Mpu9250:
         self.mag_last_new_ns = 0
         self.who_am_i = -1
         self.mag_who_am_i = -1
+        self.mag_was_running = False
         self._read_slow = getattr(io, "read_slow", io.read)
         self.imu = Mpu9250Imu(self)
         self.mag = Ak8963Mag(self)
@@ -229,6 +230,7 @@ class Mpu9250:
 
     def _on_failed(self) -> None:
         self.state = _FAILED
+        self.mag_was_running = self.mag_state == _MAG_RUN
         if self.cfg.mag:
             self.mag_state = _MAG_FAILED
             self.mag_h.set(HF.FAILED, True)
@@ -244,8 +246,18 @@ class Mpu9250:
         if st == _FAILED:
             if self._bus.recovery_due(now):
                 d = self._probe_once()
-                if d == WHO_AM_I_VALUE:
+                if d == WHO_AM_I_VALUE and not h.flags & HF.IDENTITY:
                     self._bus.recovered()
+                    if self._config_intact():
+                        # the chip kept its configuration (a bus outage, not a reset):
+                        # resume at once instead of the 135 ms reset sequence
+                        self._reset_fifo()
+                        self.state = _RUN
+                        self.empty_since_ns = 0
+                        if self.mag_was_running:
+                            self.mag_state = _MAG_RUN
+                            self.mag_h.set(HF.FAILED, False)
+                        return True
                     self._restart(now)
             return False
         if st == _PROBE:
@@ -302,6 +314,13 @@ class Mpu9250:
             h.set(HF.STARTING, False)
             return True
         return False
+
+    def _config_intact(self) -> bool:
+        for reg, val, mask in self.config_table:
+            d = self._rd_cfg(reg, 1)
+            if d is None or d[0] & mask != val & mask:
+                return False
+        return True
 
     def _probe_once(self) -> int:
         try:
@@ -620,7 +639,14 @@ def _mag_sample(m: Mounting, t_ns: int, dev: int, x: float, y: float, z: float) 
 
 
 class _Core(BusDriver):
-    """The retry/failure machinery of one MPU-9250 (shared by its IMU and magnetometer)."""
+    """The retry/failure machinery of one MPU-9250 (shared by its IMU and magnetometer).
+
+    The IMU is the one sensor the loop cannot fly without: a FAILED MPU-9250 is re-probed
+    every 50 ms (not the default 0.5 s), and resumes at once when its configuration
+    survived the outage.
+    """
+
+    recover_interval_ns = 50_000_000
 
     def __init__(self, owner: Mpu9250, name: str, clock: Clock) -> None:
         super().__init__(name, clock)
