@@ -16,8 +16,9 @@ Default noise figures and their sources:
   = 4e-4 (PX4 EKF2_GYR_B_NOISE 1e-3).
 * Accelerometer as a gravity reference: the white noise (300 ug/sqrt(Hz)) is negligible
   against the vehicle's own accelerations; EKF_ACC_NOISE is the RMS non-gravitational
-  specific force the filter tolerates as noise (0.7 m/s^2; PX4 EKF2_GRAV_NOISE is 1.0 for
-  larger, faster vehicles; 0.35 was 0.1-0.2 deg worse on the manoeuvring recordings).
+  specific force the filter tolerates as noise (0.5 m/s^2; PX4 EKF2_GRAV_NOISE is 1.0 for
+  larger, faster vehicles). Tuned on the benchmark recordings: 0.35 gives the best hover
+  (0.15 deg) but 1.06 deg on the aggressive one, 0.7 the reverse (0.20 / 0.80 deg).
   Larger deviations are down-weighted (EKF_ACC_ADAPT) and beyond EKF_ACC_GATE of 1 g
   ignored.
 * Magnetometer: AK8963 datasheet 0.15 uT/LSB, noise ~0.4 uT = 0.004 G; EKF_MAG_NOISE adds
@@ -46,7 +47,7 @@ PARAMS: tuple[ParamDef, ...] = (
     _f("EKF_GYR_NOISE", 5.0e-4, 1.0e-5, 1.0, "rad/s/rtHz", "gyro rate noise density"),
     _f("EKF_GYR_BWALK", 4.0e-4, 1.0e-7, 1.0e-1, "rad/s2/rtHz", "gyro bias random walk"),
     _f("EKF_GYR_BINIT", 0.02, 1.0e-4, 0.5, "rad/s", "initial gyro bias std (no boot cal)"),
-    _f("EKF_ACC_NOISE", 0.7, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
+    _f("EKF_ACC_NOISE", 0.5, 0.01, 10.0, "m/s^2", "accel noise as gravity reference"),
     _f("EKF_ACC_ADAPT", 4.0, 0.0, 100.0, "", "R inflation per (|f|-g)^2/noise^2"),
     _f("EKF_ACC_GATE", 0.15, 0.01, 1.0, "g", "accel not fused when ||f|-g| above this"),
     _f("EKF_MAG_NOISE", 0.01, 1.0e-4, 1.0, "gauss", "magnetometer noise per axis"),
