@@ -41,3 +41,9 @@ bench-log: $(STAMP)
 .PHONY: bench-timing
 bench-timing: $(STAMP)
 	$(BIN)/mcr bench timing --rate 500 --duration 30 --json
+
+# Estimator accuracy/cost against the ahrs package's filters (benchmark-only extra).
+.PHONY: bench-estimators
+bench-estimators: $(STAMP)
+	$(BIN)/pip install --quiet -e '.[bench]'
+	$(BIN)/mcr bench estimators --json
