@@ -138,6 +138,16 @@ def normalize_quat_in(x: list[float], off: int = 6) -> None:
     x[off + 3] = qz * n
 
 
+def _state_view(i: int) -> property:
+    def get(self: QuadrotorDynamics) -> float:
+        return self.x[i]
+
+    def put(self: QuadrotorDynamics, v: float) -> None:
+        self.x[i] = float(v)
+
+    return property(get, put)
+
+
 class QuadrotorDynamics:
     """One quadrotor, stepped on its own (RK4, external force/torque held over the step).
 
@@ -158,20 +168,25 @@ class QuadrotorDynamics:
         self.sf_x = self.sf_y = 0.0
         self.sf_z = -self.P.g
 
-    # views of the state, named as McrDynamics names them
-    pn = property(lambda s: s.x[0])
-    pe = property(lambda s: s.x[1])
-    pd = property(lambda s: s.x[2])
-    vn = property(lambda s: s.x[3])
-    ve = property(lambda s: s.x[4])
-    vd = property(lambda s: s.x[5])
-    qw = property(lambda s: s.x[6])
-    qx = property(lambda s: s.x[7])
-    qy = property(lambda s: s.x[8])
-    qz = property(lambda s: s.x[9])
-    p = property(lambda s: s.x[10])
-    q = property(lambda s: s.x[11])
-    r = property(lambda s: s.x[12])
+    # views of the state, named as McrDynamics names them (settable, for scenario set-up)
+    pn = _state_view(0)
+    pe = _state_view(1)
+    pd = _state_view(2)
+    vn = _state_view(3)
+    ve = _state_view(4)
+    vd = _state_view(5)
+    qw = _state_view(6)
+    qx = _state_view(7)
+    qy = _state_view(8)
+    qz = _state_view(9)
+    p = _state_view(10)
+    q = _state_view(11)
+    r = _state_view(12)
+
+    def set_attitude(self, qw: float, qx: float, qy: float, qz: float) -> None:
+        x = self.x
+        x[6], x[7], x[8], x[9] = qw, qx, qy, qz
+        normalize_quat_in(x)
 
     def hover_speed(self) -> float:
         """Rotor speed (rad/s) at which the four rotors carry the weight."""

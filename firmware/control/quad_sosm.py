@@ -84,6 +84,7 @@ class QuadSosmController:
         self, est: EstimatorState, sp: Setpoint, t_s: float, dt: float, out: ControlOutput
     ) -> None:
         pos = self.pos
+        pos.yaw_d = sp.yaw_rad
         a, j = pos.acc_d, pos.jerk_d
         a[0], a[1], a[2] = sp.acc_n_m_s2, sp.acc_e_m_s2, sp.acc_d_m_s2
         j[0], j[1], j[2] = sp.jerk_n, sp.jerk_e, sp.jerk_d

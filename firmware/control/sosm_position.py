@@ -14,6 +14,7 @@ paper's well-posedness remark under eq. 42 holds as it stands). As written::
     u     = K_d S_r                             eq. 36
     T_d = |u|,  R_d e_z = u / T_d
     theta_d = atan(u1 / u3),  phi_d = -asin(u2 / T_d),  psi_d = 0          eqs. 38-39
+    (a heading set point psi_d != 0 applies them to u expressed in the heading frame)
     w_d from eqs. 40-42 with  u' = K_d gamma sgn(S_q)                       (text after eq. 42)
 
 Departures, each a parameter or an input and each off in the paper's reading:
@@ -110,6 +111,7 @@ class SosmPosition:
         self.q_d = (1.0, 0.0, 0.0, 0.0)
         self.w_d = [0.0, 0.0, 0.0]
         self.tilt_limited = False
+        self.yaw_d = 0.0  # the paper's psi_d = 0; a flight stack's heading set point, rad
 
     def _init_sigma(self) -> None:
         self.sigma[:] = self.sigma0
@@ -172,6 +174,12 @@ class SosmPosition:
     def _attitude_from_u(self) -> None:
         u1, u2, u3 = self.u
         ud1, ud2, ud3 = self.u_dot
+        psi = self.yaw_d
+        if psi != 0.0:
+            # eqs. 38-42 hold for psi_d = 0: apply them to u in the heading frame Rz(psi_d)^T
+            c, s = math.cos(psi), math.sin(psi)
+            u1, u2 = c * u1 + s * u2, -s * u1 + c * u2
+            ud1, ud2 = c * ud1 + s * ud2, -s * ud1 + c * ud2
         if u3 < self.u3_min:
             u3 = self.u3_min
         h = math.sqrt(u1 * u1 + u2 * u2)
@@ -186,7 +194,7 @@ class SosmPosition:
         pitch = math.atan2(u1, u3)  # eq. 38
         roll = -math.asin(max(-1.0, min(1.0, u2 / T)))  # eq. 39
         self.roll_d, self.pitch_d = roll, pitch
-        self.q_d = quat_from_euler(roll, pitch, 0.0)
+        self.q_d = quat_from_euler(roll, pitch, psi)
         # eqs. 40-42
         T_dot = (u1 * ud1 + u2 * ud2 + u3 * ud3) / T
         r13 = u1 * u1 + u3 * u3
