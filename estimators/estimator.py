@@ -78,8 +78,19 @@ class Estimator:
             if env is not None and getattr(env, "gravity_m_s2", None):
                 self.g = float(env.gravity_m_s2)
         self.rejected = RejectCounters()
+        self._defaults = defaults()
         self._load_params()
         self.reset()
+        self._params_dirty = False
+        subscribe = getattr(params, "subscribe", None)
+        if subscribe is not None:
+            names = set(self._defaults)
+
+            def on_change(name: str, value: float | int) -> None:
+                if name in names:
+                    self._params_dirty = True
+
+            subscribe(on_change)
 
     # ----------------------------------------------------------------- parameters
     def _param(self, name: str) -> float:
@@ -93,7 +104,6 @@ class Estimator:
         return float(self._defaults[name])
 
     def _load_params(self) -> None:
-        self._defaults = defaults()
         p = self._param
         self.div = max(1, int(p("EKF_DIV")))
         self.dt_min = p("EKF_DT_MIN")
@@ -119,6 +129,50 @@ class Estimator:
         self.baro_p0 = p("BARO_P0")
         self.pos_noise_min = p("POS_NOISE_MIN")
         self._p = p
+
+    def apply_params(self) -> None:
+        """Take parameter changes into the running filters without resetting their state
+        (noise figures, gates, calibration; a gyro-offset change shifts the bias estimate by
+        the same amount). Called by the health stage when the table reported a change."""
+        old_off = self.gyr_off
+        old_div = self.div
+        self._load_params()
+        p = self._p
+        a = self.att
+        a.sg2 = p("EKF_GYR_NOISE") ** 2
+        a.sb2 = p("EKF_GYR_BWALK") ** 2
+        a.acc_noise = p("EKF_ACC_NOISE")
+        a.acc_adapt = p("EKF_ACC_ADAPT")
+        a.acc_gate = p("EKF_ACC_GATE") * self.g
+        a.mag_noise = p("EKF_MAG_NOISE")
+        a.mag_gate2 = p("EKF_MAG_GATE") ** 2
+        a.decl = p("EKF_MAG_DECL")
+        a.fuse_inclination = int(p("EKF_MAG_INCL")) != 0
+        a.bx += self.gyr_off[0] - old_off[0]
+        a.by += self.gyr_off[1] - old_off[1]
+        a.bz += self.gyr_off[2] - old_off[2]
+        v = self.vert
+        v.sa2 = p("VKF_ACC_NOISE") ** 2
+        v.sab2 = p("VKF_ABIAS_WALK") ** 2
+        v.sbb2 = p("VKF_BBIAS_WALK") ** 2
+        v.baro_r = p("BARO_NOISE") ** 2
+        v.baro_gate2 = p("BARO_GATE") ** 2
+        v.pos_gate2 = p("POS_GATE") ** 2
+        h = self.horiz
+        h.sa2 = p("HKF_ACC_NOISE") ** 2
+        h.gate2 = p("POS_GATE") ** 2
+        h.max_delay_ns = int(p("POS_DELAY_MAX") * 1e9)
+        hm = self.health
+        for c in (hm.attitude, hm.heading, hm.altitude, hm.position):
+            c.fail_time = p("HLT_FAIL_TIME")
+            c.recover_time = p("HLT_RECOV_TIME")
+        hm.tilt_var_max = p("HLT_TILT_STD") ** 2
+        hm.imu_timeout_s = p("HLT_IMU_TIMEOUT")
+        hm.pos_timeout_s = p("POS_TIMEOUT")
+        if self.div != old_div:
+            self._count = 0
+            self._build_schedule()
+        self._params_dirty = False
 
     def reset(self) -> None:
         """Forget everything but the parameters (a re-initialisation from the next samples)."""
@@ -470,6 +524,8 @@ class Estimator:
             self._health_count = c
             return
         self._health_count = 0
+        if self._params_dirty:
+            self.apply_params()
         a = self.att
         T = a.cum_t - self._health_t
         self._health_t = a.cum_t

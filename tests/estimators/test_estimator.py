@@ -181,3 +181,41 @@ def test_position_fix_aligns_then_timeout_marks_position_bad():
     est.output(st)
     assert not st.position_valid
     assert st.flags & EstimatorFlags.POSITION_BAD
+
+
+def test_parameter_change_applies_without_reset():
+    table = ParamTable(PARAMS)
+    table.update({"EKF_MAG_DECL": DECL})
+    est = Estimator(table, None)
+    feed(est, still_stream(0.0, 0.0, 0.3, 2.0))
+    q0 = _q(est)
+    table.set("EKF_MAG_GATE", 2.0)
+    table.set("CAL_GYRO_Z", 0.01)
+    bz = est.att.bz
+    feed(est, still_stream(0.0, 0.0, 0.3, 0.1, t0_ns=est._last_imu_ns + STEP_NS))
+    assert est.att.initialised
+    assert est.att.mag_gate2 == 4.0
+    assert abs(est.att.bz - (bz + 0.01)) < 2e-3
+    assert angle_between(_q(est), q0) < math.radians(0.5)
+
+
+def test_no_net_allocation_per_tick():
+    import tracemalloc
+
+    est = _est()
+    samples = list(still_stream(0.1, 0.0, 0.3, 8.0))
+    st = EstimatorState()
+    calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro}
+    half = len(samples) // 2
+    for kind, s in samples[:half]:
+        calls[kind](s)
+        est.output(st)
+    est.set_armed(True)
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    for kind, s in samples[half:]:
+        calls[kind](s)
+        est.output(st)
+    after = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert after - before < 2048  # bytes over 2000 IMU ticks: nothing accumulates
