@@ -42,6 +42,9 @@ class SilOptions:
     baro: BaroSpec = field(default_factory=BaroSpec)
     position: PositionSpec | None = field(default_factory=PositionSpec)
     ground: bool = False
+    # simulated time at start (ns). Lockstep starts at 0; real-time SIL starts at the host's
+    # monotonic clock so that loop, companion and logs share one time base, as on the board.
+    start_ns: int = 0
 
 
 class SimClock:
@@ -172,7 +175,7 @@ class SilBackend:
         self.h = 1.0 / opts.physics_hz
         self.h_ns = 1_000_000_000 // opts.physics_hz
         self.period_ns = self.h_ns * self.substeps
-        self.t_ns = 0
+        self.t_ns = opts.start_ns
         self.model = McrDynamics(vehicle)
         self.model.ground_enabled = opts.ground
         seed = opts.seed
@@ -183,7 +186,7 @@ class SilBackend:
         lim = vehicle.fins.max_deflection_rad
         self.servo_models = [ServoModel(vehicle.servo, lim, self.h) for _ in range(2)]
         self.esc_models = [EscModel(vehicle.esc, vehicle.rotor.max_speed_rad_s) for _ in range(2)]
-        self._next = [0, 0, 0, 0]
+        self._next = [opts.start_ns] * 4
         self._period = [
             int(round(1e9 / opts.imu.rate_hz)),
             int(round(1e9 / opts.mag.rate_hz)),

@@ -43,14 +43,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--physics-hz", type=int, default=500, help="physics rate, >= 500 Hz")
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    p.add_argument("--log-dir", type=Path, default=None,
-                   help="write the flight's MCAP log here (default: ./logs)")
-    p.add_argument("--no-log", action="store_true", help="do not write a flight log")
     p.add_argument("--replay", type=Path, default=None, metavar="FILE.mcap",
                    help="feed a logged flight's sensor samples to the firmware and check that "
                         "it reproduces the logged outputs bit-exactly")
     p.add_argument("--realtime", action="store_true",
                    help="run the RT loop and companion processes against the wall clock")
+    try:
+        from firmware.rt.realtime_sil import add_realtime_arguments
+    except ImportError:  # pragma: no cover - the executive is part of every build
+        pass
+    else:
+        # --priority/--cpu/--fly/..., and the companion services' options: --log-dir,
+        # --no-log (logger), --mavlink/--no-mavlink (MAVLink links)
+        add_realtime_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -105,7 +110,7 @@ def _replay(path: Path) -> int:
 def _logger(args: argparse.Namespace, params, vehicle_name: str):  # type: ignore[no-untyped-def]
     from firmware.companion.logger import SIL_LOG_DIR, McapLogger
 
-    log_dir = args.log_dir if args.log_dir is not None else Path(SIL_LOG_DIR)
+    log_dir = Path(args.log_dir) if args.log_dir else Path(SIL_LOG_DIR)
     return McapLogger(
         log_dir, params=params,
         flush_interval_s=params["LOG_FLUSH_MS"] / 1000.0,
@@ -116,15 +121,34 @@ def _logger(args: argparse.Namespace, params, vehicle_name: str):  # type: ignor
     )
 
 
+def _realtime(args: argparse.Namespace) -> int:
+    """Real-time SIL: the RT process and the companion, as on the board.
+
+    ``--duration 0`` (the default of ``ground-idle``) runs until interrupted. A scenario of
+    kind "ground" starts disarmed on the ground for a ground station; any other scenario
+    (or ``--fly``) is released into a hover by itself.
+    """
+    from firmware.rt.realtime_sil import run_realtime_sil
+    from sil.scenarios import get_scenario
+
+    scenario = get_scenario(args.scenario)
+    duration = scenario.default_duration_s if args.duration is None else args.duration
+    args.duration = None if duration == 0 else duration
+    if scenario.kind != "ground":
+        args.fly = True
+    print(f"mcr sil: real time, scenario {scenario.name}"
+          + (" until interrupted" if args.duration is None else f", {args.duration:g} s"),
+          file=sys.stderr)
+    return int(run_realtime_sil(args) or 0)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.list:
         return _list()
     if args.replay is not None:
         return _replay(args.replay)
     if args.realtime:
-        from firmware.rt.realtime_sil import run_realtime_sil
-
-        return int(run_realtime_sil(args) or 0)
+        return _realtime(args)
     from firmware.airframe import load_vehicle
     from sil.runner import run_scenario
     from sil.scenarios import SCENARIOS

@@ -11,6 +11,7 @@ The ESC and servo outputs are mirrored into the status block before the loop is 
 from __future__ import annotations
 
 import importlib
+import time
 from typing import Any
 
 from firmware.airframe import Vehicle, load_vehicle
@@ -38,7 +39,7 @@ class SilFlight:
     controller and allocation run every tick (the timing benchmark's "full work").
     """
 
-    __slots__ = ("backend", "loop", "hal", "_script", "_release_ns")
+    __slots__ = ("backend", "loop", "hal", "_script", "_release_ns", "_t0")
 
     def __init__(self, backend: Any, loop: Any, fly: bool = False) -> None:
         from firmware.commands import CommandId
@@ -48,6 +49,7 @@ class SilFlight:
         self.hal: Hal = backend.hal
         self._script: list[tuple[int, int]] = []
         self._release_ns = -1
+        self._t0 = backend.t_ns
         if fly:
             backend.held = True
             self._release_ns = 500_000_000
@@ -58,7 +60,7 @@ class SilFlight:
         be = self.backend
         be.step()
         if self._release_ns >= 0:
-            now = be.t_ns
+            now = be.t_ns - self._t0
             while self._script and now >= self._script[0][0]:
                 self.loop.command(self._script.pop(0)[1], 1.0)
             if now >= self._release_ns:
@@ -84,7 +86,10 @@ def sil_flight_factory(vehicle: str | Vehicle = "mcr", rate_hz: int = 500, seed:
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     factory = load_backend("sil")
     options_cls = importlib.import_module(BACKENDS["sil"][0]).SilOptions
-    options = options_cls(loop_hz=rate_hz, physics_hz=rate_hz, seed=seed, ground=ground)
+    period = 1_000_000_000 // rate_hz
+    start_ns = time.monotonic_ns() // period * period  # one time base with the companion
+    options = options_cls(loop_hz=rate_hz, physics_hz=rate_hz, seed=seed, ground=ground,
+                          start_ns=start_ns)
 
     def make(out: RingWriter, inp: RingReader, status: shm.StatusBlock) -> SilFlight:
         from firmware.loop import FlightLoop
