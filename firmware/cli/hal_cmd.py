@@ -85,6 +85,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ps.add_argument("--fault", action="append", default=[], metavar="DEVICE:KIND:T[:S]",
                     help="inject a bus fault T s after release: KIND eio|timeout (for S "
                          "seconds, default 0.02), vanish, restore, stuck; e.g. imu0:eio:4:0.05")
+    ps.add_argument("--sil-outputs", action="store_true",
+                    help="actuators straight to the SIL models (default: through the board's "
+                         "PCA9685 / sysfs PWM drivers and emulated chips)")
     ps.add_argument("--json", action="store_true", help="print the JSON summary")
     ps.set_defaults(func=run_sil)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
@@ -133,7 +136,8 @@ def run_sil(args: argparse.Namespace) -> int:
 
     faults = [FaultEvent.parse(f) for f in args.fault]
     summary = run_emulated_scenario(args.scenario, args.duration, seed=args.seed,
-                                    board=args.board, faults=faults)
+                                    board=args.board, faults=faults,
+                                    outputs=not args.sil_outputs)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

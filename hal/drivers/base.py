@@ -25,13 +25,17 @@ FAIL: Any = object()
 class BusDriver:
     """Base of the chip drivers: retry/budget, FAILED marking, slow re-probing."""
 
-    recover_interval_ns = 500_000_000  # re-probe a FAILED device at most twice a second
+    # a FAILED device is re-probed after 10 ms, then at doubling intervals up to this
+    # (a short bus outage comes back fast; a dead device costs one probe per interval)
+    recover_first_ns = 10_000_000
+    recover_interval_ns = 500_000_000
 
     def __init__(self, name: str, clock: Clock, health: DeviceHealth | None = None) -> None:
         self.name = name
         self.clock = clock
         self.h = health or DeviceHealth(name)
         self.failed_at_ns = 0
+        self.probe_wait_ns = self.recover_first_ns
 
     def _io(self, fn: Callable[[int, int], Any], a: int, b: int) -> Any:
         h = self.h
@@ -59,9 +63,10 @@ class BusDriver:
         """Called once when the device becomes FAILED (drivers reset their state machine)."""
 
     def recovery_due(self, now_ns: int) -> bool:
-        """True (and re-arms the timer) when a FAILED device should be probed again."""
-        if now_ns - self.failed_at_ns >= self.recover_interval_ns:
+        """True (and re-arms the timer, doubling it) when a FAILED device should be probed."""
+        if now_ns - self.failed_at_ns >= self.probe_wait_ns:
             self.failed_at_ns = now_ns or 1
+            self.probe_wait_ns = min(2 * self.probe_wait_ns, self.recover_interval_ns)
             return True
         return False
 
@@ -72,6 +77,7 @@ class BusDriver:
         h.consecutive_failures = 0
         h.set(HF.FAILED, False)
         self.failed_at_ns = 0
+        self.probe_wait_ns = self.recover_first_ns
 
     def health(self) -> Health:
         return self.h.state()

@@ -6,8 +6,15 @@ board file) talking over the real bus layer to register-level emulated chips
 (:mod:`sil.emulated`). The chips take their physical values from the SIL sensor models
 (truth + noise from the vehicle state), encode them into registers (full-scale ranges,
 LSBs, FIFO, PROM, conversions) and the drivers decode them back, with their own sample
-timing, FIFO averaging, health checks and mounting rotation. Outputs stay the SIL actuator
-models.
+timing, FIFO averaging, health checks and mounting rotation.
+
+With ``outputs=True`` the actuator commands go through the board's output drivers too: the
+servo bank writes the emulated PCA9685's registers (50 Hz frames, 12-bit counts), the ESC
+bank writes the sysfs PWM tree (a temporary directory behind the kernel-rule checker), and
+each physics step reads the pulse widths back off the chips (decoded with the board file's
+own channel mapping) into the SIL servo and ESC models. That includes what the real outputs
+do to the loop: the PCA9685's 4.9 us steps at 50 Hz, one servo update per 20 ms frame, the
+ESCs' arming window.
 
 Start-up: the drivers' start-up state machines (MPU-9250 reset 100 ms, gyro start-up
 35 ms, AK8963 sequence, MS5611 reset + PROM) run before the flight, on the simulated
@@ -19,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,11 +34,13 @@ from pathlib import Path
 from typing import Any
 
 from firmware.airframe import Vehicle
-from firmware.errors import ScenarioError
+from firmware.errors import ConfigError, ScenarioError
 from hal.boards.loader import BoardFile, load_board
+from hal.drivers.pwm_outputs import deflection_of_pulse, throttle_of_pulse
 from hal.linux.board import LinuxBoard, open_board
 from sil.backend import SilBackend, SilOptions
 from sil.emulated.board import EmulatedOpener, Sources
+from sil.emulated.sysfs_pwm import FakeSysfsPwm
 from sil.sensors import ImuModel
 
 
@@ -42,9 +52,21 @@ class EmulatedSilBackend(SilBackend):
         vehicle: Vehicle,
         options: SilOptions | None = None,
         board: str | Path | BoardFile = "overo-summit",
+        outputs: bool = False,
     ) -> None:
         super().__init__(vehicle, options)
         bf = board if isinstance(board, BoardFile) else load_board(board)
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self.sysfs: FakeSysfsPwm | None = None
+        sysfs_root = None
+        if outputs:
+            self._tmp = tempfile.TemporaryDirectory(prefix="mcr-hil-sysfs-")
+            sysfs_root = self._tmp.name
+            chips: dict[int, int] = {}
+            for o in (*bf.escs, *bf.servos):
+                if o["driver"] == "sysfs":
+                    chips[o["chip"]] = max(chips.get(o["chip"], 0), o["channel"] + 1)
+            self.sysfs = FakeSysfsPwm(sysfs_root, chips)
         imu_spec = bf.imus[0]
         # the emulated MPU-9250 samples its model at its own output data rate
         self.imu_model = ImuModel(
@@ -55,8 +77,12 @@ class EmulatedSilBackend(SilBackend):
             imu=self.imu_model.sample, mag=self.mag_model.sample, baro=self.baro_model.sample
         )
         clock = self.hal.clock
-        self.opener = EmulatedOpener(bf, clock.monotonic_ns, sources)
+        self.opener = EmulatedOpener(bf, clock.monotonic_ns, sources, sysfs_root=sysfs_root,
+                                     pwm_syscalls=self.sysfs)
         self.board: LinuxBoard = open_board(bf, clock, self.opener)
+        self._readback: list[tuple[str, int, Any, Any]] = []
+        if outputs:
+            self._open_outputs()
         self.board.build_sensors()
         t0 = self.t_ns
         self.board.bring_up(timeout_s=3.0, wait=self._boot_wait)
@@ -69,6 +95,48 @@ class EmulatedSilBackend(SilBackend):
         self.hal.baro = self.board.baro
         self.hal.name = f"sil+emulated:{bf.name}"
         self.hal.extra["board"] = self.board
+
+    def _open_outputs(self) -> None:
+        from hal.drivers.pwm_outputs import PcaPulse, SysfsPulse
+
+        lb = self.board
+        lb.build_outputs()
+        lb.safe_outputs()
+        if lb.servos is None or len(lb.servos.channels) != len(self.servo_models):
+            raise ConfigError("HAL-in-the-loop outputs need one board servo per SIL servo")
+        if not hasattr(lb.escs, "channels") or len(lb.escs.channels) != len(self.esc_models):
+            raise ConfigError("HAL-in-the-loop outputs need PWM ESCs, one per SIL rotor")
+        for kind, bank in (("servo", lb.servos), ("esc", lb.escs)):
+            for cfg, ch in bank.channels:
+                if isinstance(ch, PcaPulse):
+                    emu = self.opener.chips[ch.chip.name]
+                    self._readback.append((kind, cfg.index, cfg, ("pca", emu, ch.channel)))
+                elif isinstance(ch, SysfsPulse):
+                    self._readback.append(
+                        (kind, cfg.index, cfg, ("sysfs", ch.pwm.chip, ch.pwm.channel)))
+        self.hal.servos = lb.servos
+        self.hal.escs = lb.escs
+
+    def _pulse_us(self, src: Any) -> float:
+        if src[0] == "pca":
+            return float(src[1].pulse_us(src[2]))
+        assert self.sysfs is not None
+        return self.sysfs.duty_ns(src[1], src[2]) / 1000.0
+
+    def step(self) -> None:
+        for kind, idx, cfg, src in self._readback:
+            p = self._pulse_us(src)
+            if kind == "servo":
+                self.servo_models[idx].command(deflection_of_pulse(cfg, p))
+            else:
+                self.esc_models[idx].command(throttle_of_pulse(cfg, p), True)
+        super().step()
+
+    def close(self) -> None:
+        self.board.close()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
 
     def _boot_wait(self, dt_s: float) -> None:
         self.t_ns += int(round(dt_s * 1e9))  # physics frozen while the board boots
@@ -104,10 +172,11 @@ class EmulatedSilBackend(SilBackend):
 
 
 def create_emulated_backend(
-    vehicle: Vehicle, options: SilOptions | None = None, board: str | Path = "overo-summit"
+    vehicle: Vehicle, options: SilOptions | None = None, board: str | Path = "overo-summit",
+    outputs: bool = True,
 ) -> EmulatedSilBackend:
     """Factory with :class:`SilBackend`'s signature (the hook for ``mcr sil --hal emulated``)."""
-    return EmulatedSilBackend(vehicle, options, board)
+    return EmulatedSilBackend(vehicle, options, board, outputs)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +247,7 @@ def run_emulated_scenario(
     seed: int = 0,
     board: str | Path = "overo-summit",
     faults: Sequence[FaultEvent] = (),
+    outputs: bool = True,
 ) -> dict[str, Any]:
     """A lockstep SIL flight of scenario ``name`` through the emulated board's drivers.
 
@@ -196,7 +266,7 @@ def run_emulated_scenario(
     original = runner.SilBackend
 
     def factory(vehicle: Vehicle, opts: SilOptions) -> EmulatedSilBackend:
-        return EmulatedSilBackend(vehicle, opts, board)
+        return EmulatedSilBackend(vehicle, opts, board, outputs)
 
     runner.SilBackend = factory  # type: ignore[misc, assignment]
     try:
@@ -219,7 +289,11 @@ def run_emulated_scenario(
         flight.step()
     wall = time.perf_counter() - t0
     summary = flight.summary(duration, wall)
-    summary["hal_backend"] = "emulated"
+    violations = list(be.sysfs.violations) if be.sysfs is not None else []
+    be.close()
+    summary["hal_backend"] = "emulated" + ("+outputs" if outputs else "")
+    if outputs:
+        summary["sysfs_pwm_violations"] = violations
     summary["bring_up_s"] = round(be.bring_up_ns * 1e-9, 4)
     summary["hal"] = be.device_report()
     if faults:

@@ -54,7 +54,13 @@ def test_failed_after_consecutive_failures_and_recovery_timer():
     d._io(f.op, 0, 0)
     assert d.health() is Health.FAILED
     assert not d.recovery_due(clk.t)
-    clk.advance_s(0.6)
-    assert d.recovery_due(clk.t)
+    waits = []
+    t_last = clk.t
+    for _ in range(2000):  # probes back off: 10, 20, 40 ... ms, capped at 0.5 s
+        clk.advance_s(0.001)
+        if d.recovery_due(clk.t):
+            waits.append(round((clk.t - t_last) / 1e6))
+            t_last = clk.t
+    assert waits[:7] == [10, 20, 40, 80, 160, 320, 500]
     d.recovered()
     assert d.health() is not Health.FAILED

@@ -6,8 +6,9 @@ from sil.emulated.backend import EmulatedSilBackend, run_emulated_scenario
 
 def test_hover_recovery_through_the_emulated_drivers():
     summary = run_emulated_scenario("hover-recovery", duration_s=6.0, seed=3)
-    assert summary["hal_backend"] == "emulated"
+    assert summary["hal_backend"] == "emulated+outputs"  # PCA9685 servos, sysfs ESCs too
     assert summary["passed"], summary
+    assert summary["sysfs_pwm_violations"] == []
     hal = summary["hal"]
     assert hal["imu0"]["health"] == "OK" and hal["imu0"]["samples"] > 3500
     assert hal["imu0.mag"]["samples"] > 600  # 100 Hz AK8963 over ~8 s
@@ -19,7 +20,7 @@ def test_emulated_backend_replaces_only_the_sensor_roles():
     from firmware.airframe import load_vehicle
     from sil.backend import SilOptions
 
-    be = EmulatedSilBackend(load_vehicle("mcr"), SilOptions(seed=1))
+    be = EmulatedSilBackend(load_vehicle("mcr"), SilOptions(seed=1), outputs=False)
     assert type(be.hal.imu).__name__ == "Mpu9250Imu"
     assert type(be.hal.baro).__name__ == "Ms5611"
     assert type(be.hal.servos).__name__ == "SimServos"
@@ -54,3 +55,29 @@ def test_hover_recovery_survives_bus_faults_mid_flight():
     assert hal["imu0.mag"]["flags"] in ("STUCK", "STALE")
     assert [f["fault"] for f in summary["faults"]] == [
         "imu0:eio", "baro0:vanish", "baro0:restore", "imu0.mag:stuck"]
+
+
+def test_outputs_reach_the_sil_actuators_through_the_chips():
+    from firmware.airframe import load_vehicle
+    from sil.backend import SilOptions
+
+    be = EmulatedSilBackend(load_vehicle("mcr"), SilOptions(seed=1), outputs=True)
+    try:
+        assert type(be.hal.servos).__name__ == "ServoBank"
+        be.hal.servos.write([0.1, -0.05])
+        be.hal.escs.write([0.5, 0.5], True)  # inside the 2 s arming window: stop pulse
+        be.step()
+        assert be.esc_models[0].w_cmd == 0.0
+        lsb = 20000.0 / 4096 / 636.6  # one PCA9685 count at 50 Hz, in rad
+        assert abs(be.servo_models[0].target - 0.1) < 1.5 * lsb
+        assert abs(be.servo_models[1].target + 0.05) < 1.5 * lsb
+        for _ in range(1100):  # past the arming window
+            be.step()
+        be.hal.escs.write([0.5, 0.25], True)
+        be.step()
+        w = be.vehicle.rotor.max_speed_rad_s
+        assert abs(be.esc_models[0].w_cmd - 0.5 * w) < 1e-6 * w
+        assert abs(be.esc_models[1].w_cmd - 0.25 * w) < 1e-6 * w
+        assert be.sysfs is not None and be.sysfs.violations == []
+    finally:
+        be.close()

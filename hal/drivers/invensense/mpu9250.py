@@ -642,11 +642,11 @@ class _Core(BusDriver):
     """The retry/failure machinery of one MPU-9250 (shared by its IMU and magnetometer).
 
     The IMU is the one sensor the loop cannot fly without: a FAILED MPU-9250 is re-probed
-    every 50 ms (not the default 0.5 s), and resumes at once when its configuration
-    survived the outage.
+    after 10 ms, then at doubling intervals up to 80 ms (not the default 0.5 s), and
+    resumes at once when its configuration survived the outage.
     """
 
-    recover_interval_ns = 50_000_000
+    recover_interval_ns = 80_000_000
 
     def __init__(self, owner: Mpu9250, name: str, clock: Clock) -> None:
         super().__init__(name, clock)

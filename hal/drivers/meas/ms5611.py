@@ -162,6 +162,8 @@ class Ms5611(BusDriver):
         h = self.h
         st = self.state
         if st == _FAILED:
+            if h.flags & HF.IDENTITY:
+                return  # refused at start-up (bad PROM): not a device to fly with
             if self.recovery_due(now):
                 try:
                     self.io.command(CMD_RESET)
