@@ -120,3 +120,25 @@ def test_emulator_gives_zero_for_early_or_repeated_adc_read():
     assert emu.i2c_read(3) != b"\x00\x00\x00"
     emu.i2c_write(b"\x00")
     assert emu.i2c_read(3) == b"\x00\x00\x00"  # repeated
+
+
+def test_spi_variant():
+    from hal.drivers.meas.ms5611 import Ms5611
+    from hal.linux.spi import SpiBus, SpiCommands
+    from sil.emulated.bus import FakeSpi
+    from tests.hal.hal_rig import Clock
+
+    clk = Clock()
+    truth = Truth(pressure_pa=100500.0, temperature_c=-20.0)  # second-order branch too
+    emu = Ms5611Emulator(clk, truth.baro)
+    drv = Ms5611(SpiCommands(SpiBus(FakeSpi(emu), "/dev/spidev1.1", 10_000_000, 0)), clk)
+    drv.h.budget_ns = 10**12
+    out = []
+    for _ in range(500):
+        clk.advance_s(0.002)
+        s = drv.read()
+        if s is not None:
+            out.append(s)
+    assert len(out) > 40 and drv.health() is Health.OK
+    assert sum(x.pressure_pa for x in out) / len(out) == pytest.approx(100500.0, abs=1.5)
+    assert out[-1].temperature_c == pytest.approx(-20.0, abs=0.02)
