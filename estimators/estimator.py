@@ -22,9 +22,9 @@ consecutive IMU ticks of the cycle so that no single tick carries all of it::
 
 Bad input. A sample with a NaN, an infinity or a value at/over the saturation limit
 (IMU_GYR_SAT, IMU_ACC_SAT; 48 G for the field; 30-120 kPa for the pressure) is rejected and
-counted in :attr:`Estimator.rejected`, never propagated. An IMU sample whose timestamp does
-not advance is rejected; otherwise dt comes from the timestamps and is clamped to
-[EKF_DT_MIN, EKF_DT_MAX] (PX4 rate control's ``constrain``), a clamp counted in
+counted in :attr:`Estimator.rejects` (total: ``rejected``), never propagated. An IMU
+sample whose timestamp does not advance is rejected; otherwise dt comes from the timestamps
+and is clamped to [EKF_DT_MIN, EKF_DT_MAX] (PX4 rate control's ``constrain``), a clamp counted in
 ``dt_clamped``.
 """
 
@@ -77,7 +77,7 @@ class Estimator:
             env = getattr(vehicle, "environment", None)
             if env is not None and getattr(env, "gravity_m_s2", None):
                 self.g = float(env.gravity_m_s2)
-        self.rejected = RejectCounters()
+        self.rejects = RejectCounters()
         self._defaults = defaults()
         self._load_params()
         self.reset()
@@ -279,13 +279,13 @@ class Estimator:
         # abs(nan) < x is False and abs(inf) < x is False: one comparison per value.
         if not (abs(gx) < gs and abs(gy) < gs and abs(gz) < gs
                 and abs(ax) < as_ and abs(ay) < as_ and abs(az) < as_):
-            self.rejected.imu_nonfinite += 1
+            self.rejects.imu_nonfinite += 1
             self._imu_rejected_cycle = True
             return False
         t = s.timestamp_ns
         last = self._last_imu_ns
         if last >= 0 and t <= last:
-            self.rejected.imu_time += 1
+            self.rejects.imu_time += 1
             self._imu_rejected_cycle = True
             return False
         self._last_imu_ns = self._t_ns = t
@@ -300,10 +300,10 @@ class Estimator:
         dt = (t - last) * 1e-9
         if dt > self.dt_max:
             dt = self.dt_max
-            self.rejected.dt_clamped += 1
+            self.rejects.dt_clamped += 1
         elif dt < self.dt_min:
             dt = self.dt_min
-            self.rejected.dt_clamped += 1
+            self.rejects.dt_clamped += 1
         att = self.att
         if not att.initialised:
             self._init_accumulate(ax, ay, az, dt)
@@ -324,7 +324,7 @@ class Estimator:
         :meth:`update_battery`), soft iron ``W`` (CAL_MAG_SI_*)."""
         x, y, z = s.x_gauss, s.y_gauss, s.z_gauss
         if not (abs(x) < _MAG_SAT and abs(y) < _MAG_SAT and abs(z) < _MAG_SAT):
-            self.rejected.mag += 1
+            self.rejects.mag += 1
             return False
         o, w, k, i = self.mag_off, self.mag_w, self.mag_mot, self._current_a
         x -= o[0] + k[0] * i
@@ -364,7 +364,7 @@ class Estimator:
         """Queue a static pressure sample (Pa) as an ISA altitude above the reference."""
         p = s.pressure_pa
         if not (_P_MIN < p < _P_MAX):
-            self.rejected.baro += 1
+            self.rejects.baro += 1
             return False
         if self._p0 <= 0.0:
             self._p0 = p  # first sample is the reference (altitude 0 at boot)
@@ -378,10 +378,10 @@ class Estimator:
         """Queue a position fix (NED m) valid at ``timestamp_ns``."""
         n, e, d, std = s.north_m, s.east_m, s.down_m, s.std_m
         if not (abs(n) < 1e6 and abs(e) < 1e6 and abs(d) < 1e5 and 0.0 <= std < 1e4):
-            self.rejected.position += 1
+            self.rejects.position += 1
             return False
         if s.received_ns < s.timestamp_ns:
-            self.rejected.position += 1
+            self.rejects.position += 1
             return False
         if std < self.pos_noise_min:
             std = self.pos_noise_min
@@ -618,6 +618,12 @@ class Estimator:
         """Boot gyro offset as parameter values (CAL_GYRO_*: the raw-gyro mean while still,
         the offset subtracted from the raw gyro)."""
         return self.gyro_cal.params()
+
+    @property
+    def rejected(self) -> int:
+        """Total of rejected samples (all sources and reasons; detail in :attr:`rejects`)."""
+        r = self.rejects
+        return r.imu_nonfinite + r.imu_time + r.mag + r.baro + r.position
 
     @property
     def initialised(self) -> bool:

@@ -65,14 +65,14 @@ def test_nan_inf_and_saturated_samples_rejected_and_counted():
     ]
     for i, v in enumerate(bad):
         assert not est.update_imu(ImuSample(t + i * STEP_NS, 1, *v, 25.0))
-    assert est.rejected.imu_nonfinite == len(bad)
+    assert est.rejects.imu_nonfinite == len(bad)
     assert _q(est) == q0
     assert not est.update_mag(MagSample(t, 2, NAN, 0.0, 0.0))
     assert not est.update_mag(MagSample(t, 2, 0.1, INF, 0.0))
-    assert est.rejected.mag == 2
+    assert est.rejects.mag == 2
     assert not est.update_position(PositionSample(t, t, 4, NAN, 0.0, 0.0, 0.01))
     assert not est.update_position(PositionSample(t, t - 1, 4, 0.0, 0.0, 0.0, 0.01))
-    assert est.rejected.position == 2
+    assert est.rejects.position == 2
     st = EstimatorState()
     est.output(st)
     assert all(math.isfinite(getattr(st, n)) for n in ("q_w", "q_x", "roll_rad", "pos_d_m"))
@@ -85,13 +85,13 @@ def test_timestamp_not_advancing_rejected_and_dt_step_clamped():
     f = (0.0, 0.0, -G)
     assert not est.update_imu(ImuSample(t_last, 1, 0.0, 0.0, 0.0, *f, 25.0))
     assert not est.update_imu(ImuSample(t_last - 5, 1, 0.0, 0.0, 0.0, *f, 25.0))
-    assert est.rejected.imu_time == 2
+    assert est.rejects.imu_time == 2
     # 1 s of missed samples while rotating at 1 rad/s about z: integrated over the clamped dt
     # (EKF_DT_MAX = 0.02 s), not over the gap.
     yaw0 = est.att.qz
-    clamped0 = est.rejected.dt_clamped
+    clamped0 = est.rejects.dt_clamped
     assert est.update_imu(ImuSample(t_last + 1_000_000_000, 1, 0.0, 0.0, 1.0, *f, 25.0))
-    assert est.rejected.dt_clamped == clamped0 + 1
+    assert est.rejects.dt_clamped == clamped0 + 1
     dyaw = 2.0 * (est.att.qz - yaw0)
     assert 0.005 < dyaw < 0.02
 
