@@ -57,3 +57,23 @@ def run(args: argparse.Namespace) -> int:
             print(line)
     sys.stdout.flush()
     return 0 if all(line.endswith(("(OK)", "(DEGRADED)")) for line in lines) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m firmware.cli.outputs_safe_cmd --board FILE``: the same command without
+    the rest of the CLI's imports (for ``ExecStopPost=``); errors: one line, exit 2."""
+    from hal.errors import HalError
+
+    p = argparse.ArgumentParser(prog="mcr outputs-safe", description=__doc__)
+    p.add_argument("--board", required=True)
+    p.add_argument("--quiet", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        return run(args)
+    except HalError as exc:
+        print(f"mcr: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -102,3 +102,16 @@ def test_probe_of_the_emulated_overo_board_is_all_ok(capsys):
                         ("baro0", "PROM CRC-4 ok"), ("pca0", "PRE_SCALE=121")):
         line = next(ln for ln in out.splitlines() if ln.startswith(name))
         assert ident in line and " yes " in line and " OK" in line
+
+
+def test_light_entry_point_for_execstoppost(tmp_path, capsys):
+    from firmware.cli.outputs_safe_cmd import main as light_main
+
+    root = str(tmp_path)
+    _tree(root)
+    board = tmp_path / "board.toml"
+    board.write_text(BOARD.format(root=root))
+    assert light_main(["--board", str(board)]) == 0
+    assert _read(root, 0, "duty_cycle").endswith("1000000\n")
+    assert light_main(["--board", str(tmp_path / "missing.toml")]) == 2
+    assert capsys.readouterr().err.startswith("mcr: error: board file")
