@@ -79,8 +79,12 @@ class _TimedI2c:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--board", default="overo-summit", help="board file to emulate")
     p.add_argument("--ticks", type=int, default=3000, help="loop ticks to time (2 ms each)")
-    p.add_argument("--transfer-overhead-us", type=float, default=30.0,
-                   help="assumed kernel cost per bus transfer on the board (not measured)")
+    p.add_argument(
+        "--transfer-overhead-us",
+        type=float,
+        default=30.0,
+        help="assumed kernel cost per bus transfer on the board (not measured)",
+    )
 
 
 def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
@@ -103,10 +107,20 @@ def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
     rng = random.Random(1)
     g = rng.gauss
     sources = Sources(
-        imu=lambda t: ImuSample(t, 0, g(0, 0.01), g(0, 0.01), g(0, 0.01), g(0, 0.05),
-                                g(0, 0.05), -9.80665 + g(0, 0.05), 30.0),
-        mag=lambda t: MagSample(t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004),
-                                0.414 + g(0, 0.004)),
+        imu=lambda t: ImuSample(
+            t,
+            0,
+            g(0, 0.01),
+            g(0, 0.01),
+            g(0, 0.01),
+            g(0, 0.05),
+            g(0, 0.05),
+            -9.80665 + g(0, 0.05),
+            30.0,
+        ),
+        mag=lambda t: MagSample(
+            t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004), 0.414 + g(0, 0.004)
+        ),
         baro=lambda t: BaroSample(t, 0, 101325.0 + g(0, 1.2), 25.0),
     )
     timed: dict[str, Any] = {}
@@ -152,8 +166,11 @@ def _reset(timed: dict[str, Any]) -> None:
 
 
 def _snap(timed: dict[str, Any]) -> tuple[int, int, float]:
-    return (sum(t.ns for t in timed.values()), sum(t.transfers for t in timed.values()),
-            sum(t.wire_s for t in timed.values()))
+    return (
+        sum(t.ns for t in timed.values()),
+        sum(t.transfers for t in timed.values()),
+        sum(t.wire_s for t in timed.values()),
+    )
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -164,8 +181,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         clk, hal, timed = _setup(args.board, root)
         lb: LinuxBoard = hal.extra["board"]
         step_ns = int(TICK_S * 1e9)
-        roles = [("imu", hal.imu.read), ("mag", hal.mag.read if hal.mag else None),
-                 ("baro", hal.baro.read if hal.baro else None)]
+        roles = [
+            ("imu", hal.imu.read),
+            ("mag", hal.mag.read if hal.mag else None),
+            ("baro", hal.baro.read if hal.baro else None),
+        ]
         for _ in range(500):  # warm up, past the ESC arming window
             clk.t += step_ns
             for _, fn in roles:
@@ -252,7 +272,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         snap1 = tracemalloc.take_snapshot()
         tracemalloc.stop()
         grow = sum(
-            s.size_diff for s in snap1.compare_to(snap0, "filename")
+            s.size_diff
+            for s in snap1.compare_to(snap0, "filename")
             if "/hal/" in str(s.traceback[0].filename)
         )
         health = {e.name: e.health().name for e in lb.devices}
@@ -291,8 +312,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "sensor_bus_estimate_share_of_2ms_tick": round((wire_us + overhead) / tick_us, 4),
             "output_wire_us_per_tick": round(out_wire / ticks * 1e6, 2),
             "note": "wire time exact for the issued transactions (SPI at the board file's "
-                    "SCLK, I2C 9 bits/byte + START/STOP at its clock); transfer overhead is "
-                    "an assumption, not a measurement",
+            "SCLK, I2C 9 bits/byte + START/STOP at its clock); transfer overhead is "
+            "an assumption, not a measurement",
         },
         "this_machine_cpu_share_of_2ms_tick": round(mean_drv / tick_us, 4),
         "health_after": health,

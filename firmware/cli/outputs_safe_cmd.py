@@ -43,8 +43,9 @@ def outputs_safe(board_file: str) -> list[str]:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("outputs-safe", help="drive every output of a board to its safe value",
-                       description=__doc__)
+    p = sub.add_parser(
+        "outputs-safe", help="drive every output of a board to its safe value", description=__doc__
+    )
     p.add_argument("--board", required=True, help="board file (TOML) or shipped board name")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)

@@ -220,9 +220,14 @@ def parse_board(data: dict[str, Any], source: str = "<memory>") -> BoardFile:
     head = data.get("board")
     if not isinstance(head, dict):
         raise BoardFileError(f"{pre}: missing table [board]")
-    head = _check(f"{pre}: [board]", head, {
-        "name": ("str", _REQ, None), "loop_rate_hz": ("int", 500, Rng(50, 2000)),
-    })
+    head = _check(
+        f"{pre}: [board]",
+        head,
+        {
+            "name": ("str", _REQ, None),
+            "loop_rate_hz": ("int", 500, Rng(50, 2000)),
+        },
+    )
 
     def arr(key: str) -> list[Any]:
         v = data.get(key, [])
@@ -331,9 +336,17 @@ def parse_board(data: dict[str, Any], source: str = "<memory>") -> BoardFile:
     if not escs:
         raise BoardFileError(f"{pre}: no [[esc]] (the loop needs motors)")
     return BoardFile(
-        name=head["name"], loop_rate_hz=head["loop_rate_hz"], imus=tuple(imus),
-        baros=tuple(baros), pwm_chips=tuple(chips), servos=tuple(servos), escs=tuple(escs),
-        can=can, outputs=outputs, source=source, raw=data,
+        name=head["name"],
+        loop_rate_hz=head["loop_rate_hz"],
+        imus=tuple(imus),
+        baros=tuple(baros),
+        pwm_chips=tuple(chips),
+        servos=tuple(servos),
+        escs=tuple(escs),
+        can=can,
+        outputs=outputs,
+        source=source,
+        raw=data,
     )
 
 

@@ -127,8 +127,15 @@ def decode_raw_command(payload: bytes) -> list[int]:
     return unpack_fields(payload, [(14, True)] * n)
 
 
-_STATUS_LAYOUT = ((32, False), (16, False), (16, False), (16, False), (18, True), (7, False),
-                  (5, False))
+_STATUS_LAYOUT = (
+    (32, False),
+    (16, False),
+    (16, False),
+    (16, False),
+    (18, True),
+    (7, False),
+    (5, False),
+)
 _F16 = struct.Struct("<e")
 
 
@@ -144,14 +151,25 @@ def _f16(bits: int) -> float:
 
 
 def encode_status(
-    error_count: int, voltage: float, current: float, temperature_k: float, rpm: int,
-    power_rating_pct: int, esc_index: int,
+    error_count: int,
+    voltage: float,
+    current: float,
+    temperature_k: float,
+    rpm: int,
+    power_rating_pct: int,
+    esc_index: int,
 ) -> bytes:
-    return pack_fields([
-        (error_count, 32), (_f16_bits(voltage), 16), (_f16_bits(current), 16),
-        (_f16_bits(temperature_k), 16), (max(-131072, min(131071, rpm)), 18),
-        (power_rating_pct, 7), (esc_index, 5),
-    ])
+    return pack_fields(
+        [
+            (error_count, 32),
+            (_f16_bits(voltage), 16),
+            (_f16_bits(current), 16),
+            (_f16_bits(temperature_k), 16),
+            (max(-131072, min(131071, rpm)), 18),
+            (power_rating_pct, 7),
+            (esc_index, 5),
+        ]
+    )
 
 
 def decode_status(payload: bytes) -> tuple[int, float, float, float, int, int, int]:
@@ -173,7 +191,7 @@ def frames(payload: bytes, signature: int, transfer_id: int) -> list[bytes]:
     out = []
     toggle = 0
     for i in range(0, len(stream), 7):
-        chunk = stream[i:i + 7]
+        chunk = stream[i : i + 7]
         tail = tid | (TOGGLE if toggle else 0)
         if i == 0:
             tail |= SOT

@@ -50,8 +50,13 @@ class HF:
 
 
 _DEGRADING = int(
-    HealthFlag.BUS_ERROR | HealthFlag.STUCK | HealthFlag.OUT_OF_RANGE | HealthFlag.FIFO_OVERFLOW
-    | HealthFlag.CONFIG_DRIFT | HealthFlag.STALE | HealthFlag.STARTING
+    HealthFlag.BUS_ERROR
+    | HealthFlag.STUCK
+    | HealthFlag.OUT_OF_RANGE
+    | HealthFlag.FIFO_OVERFLOW
+    | HealthFlag.CONFIG_DRIFT
+    | HealthFlag.STALE
+    | HealthFlag.STARTING
 )
 _FAILING = int(HealthFlag.FAILED | HealthFlag.IDENTITY)
 
@@ -60,10 +65,28 @@ class DeviceHealth:
     """Counters and flags of one device. Allocation-free on the success path."""
 
     __slots__ = (
-        "name", "flags", "max_attempts", "budget_ns", "fail_after", "consecutive_failures",
-        "transactions", "bus_errors", "timeouts", "naks", "retries", "failures", "samples",
-        "stuck_events", "range_events", "fifo_overflows", "config_fixes", "identity_errors",
-        "crc_errors", "recoveries", "last_error", "clean_ops",
+        "name",
+        "flags",
+        "max_attempts",
+        "budget_ns",
+        "fail_after",
+        "consecutive_failures",
+        "transactions",
+        "bus_errors",
+        "timeouts",
+        "naks",
+        "retries",
+        "failures",
+        "samples",
+        "stuck_events",
+        "range_events",
+        "fifo_overflows",
+        "config_fixes",
+        "identity_errors",
+        "crc_errors",
+        "recoveries",
+        "last_error",
+        "clean_ops",
     )
 
     CLEAR_AFTER = 32  # clean operations after the last error before BUS_ERROR clears

@@ -21,9 +21,15 @@ def rotation_matrix(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[
     cp, sp = math.cos(p), math.sin(p)
     cy, sy = math.cos(y), math.sin(y)
     m = (
-        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-        -sp, cp * sr, cp * cr,
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
     )
     # exact zeros and ones for the right-angle rotations boards use (no 1e-17 cross-talk)
     return tuple(float(round(v)) if abs(v - round(v)) < 1e-12 else v for v in m)
@@ -73,8 +79,16 @@ class ImuMounting:
         self.accel = accel
 
     def imu_sample(
-        self, t_ns: int, device_id: int, gx: float, gy: float, gz: float,
-        ax: float, ay: float, az: float, temp_c: float,
+        self,
+        t_ns: int,
+        device_id: int,
+        gx: float,
+        gy: float,
+        gz: float,
+        ax: float,
+        ay: float,
+        az: float,
+        temp_c: float,
     ) -> ImuSample:
         g, a = self.gyro, self.accel
         r = g.r

@@ -290,6 +290,13 @@ def deflection_of_pulse(cfg: ServoChannel, pulse_us: float) -> float:
 
 
 __all__ = [
-    "EscBank", "EscChannel", "PcaPulse", "PulseChannel", "ServoBank", "ServoChannel",
-    "SysfsPulse", "deflection_of_pulse", "throttle_of_pulse",
+    "EscBank",
+    "EscChannel",
+    "PcaPulse",
+    "PulseChannel",
+    "ServoBank",
+    "ServoChannel",
+    "SysfsPulse",
+    "deflection_of_pulse",
+    "throttle_of_pulse",
 ]

@@ -186,14 +186,22 @@ class LinuxBoard:
                 Mounting(rot, spec["accel_scale"], spec["accel_offset_m_s2"]),
             )
             cfg = Mpu9250Config(
-                gyro_range_dps=spec["gyro_range_dps"], accel_range_g=spec["accel_range_g"],
-                gyro_dlpf_hz=spec["gyro_dlpf_hz"], accel_dlpf_hz=spec["accel_dlpf_hz"],
-                sample_rate_hz=spec["sample_rate_hz"], mode=spec["mode"],
-                spi=spec["bus"] == "spi", mag=spec["mag"], stuck_window_s=spec["stuck_window_s"],
+                gyro_range_dps=spec["gyro_range_dps"],
+                accel_range_g=spec["accel_range_g"],
+                gyro_dlpf_hz=spec["gyro_dlpf_hz"],
+                accel_dlpf_hz=spec["accel_dlpf_hz"],
+                sample_rate_hz=spec["sample_rate_hz"],
+                mode=spec["mode"],
+                spi=spec["bus"] == "spi",
+                mag=spec["mag"],
+                stuck_window_s=spec["stuck_window_s"],
             )
             drv = Mpu9250(
-                io, self.clock, mounting,
-                Mounting(rot, spec["mag_scale"], spec["mag_offset_gauss"]), cfg,
+                io,
+                self.clock,
+                mounting,
+                Mounting(rot, spec["mag_scale"], spec["mag_offset_gauss"]),
+                cfg,
                 device_id=device_id(bt, bus_no, addr, "mpu9250"),
                 mag_device_id=device_id(bt, bus_no, addr, "ak8963"),
                 name=spec["name"],
@@ -226,10 +234,15 @@ class LinuxBoard:
                 entry.error = f"cannot open {spec['device']}: {exc}"
                 continue
             baro = Ms5611(
-                cio, self.clock,
-                Ms5611Config(osr=spec["osr"], temperature_every=spec["temperature_every"],
-                             stuck_window_s=spec["stuck_window_s"]),
-                device_id=device_id(bt, bus_no, addr, "ms5611"), name=spec["name"],
+                cio,
+                self.clock,
+                Ms5611Config(
+                    osr=spec["osr"],
+                    temperature_every=spec["temperature_every"],
+                    stuck_window_s=spec["stuck_window_s"],
+                ),
+                device_id=device_id(bt, bus_no, addr, "ms5611"),
+                name=spec["name"],
             )
             entry.driver = baro
             if self.baro is None:
@@ -253,7 +266,8 @@ class LinuxBoard:
                     if d.h.flags & (HF.FAILED | HF.IDENTITY):
                         continue
                     if d.h.flags & HF.STARTING or (
-                        d.cfg.mag and d.mag_h.flags & HF.STARTING
+                        d.cfg.mag
+                        and d.mag_h.flags & HF.STARTING
                         and not d.mag_h.flags & HF.IDENTITY
                     ):
                         pending = True
@@ -316,8 +330,11 @@ class LinuxBoard:
                 entry.error = f"cannot open {spec['device']}: {exc}"
                 continue
             chip = Pca9685(
-                I2cRegisters(ibus, spec["address"]), self.clock, spec["rate_hz"],
-                spec["oscillator_hz"], name=spec["name"],
+                I2cRegisters(ibus, spec["address"]),
+                self.clock,
+                spec["rate_hz"],
+                spec["oscillator_hz"],
+                name=spec["name"],
             )
             chip.start()
             entry.driver = chip
@@ -347,8 +364,13 @@ class LinuxBoard:
             esc_channels = []
             for o in pwm_escs:
                 cfg = EscChannel(
-                    o["name"], o["index"], o["protocol"], o["rate_hz"], o["stop_us"],
-                    o["min_us"], o["max_us"],
+                    o["name"],
+                    o["index"],
+                    o["protocol"],
+                    o["rate_hz"],
+                    o["stop_us"],
+                    o["min_us"],
+                    o["max_us"],
                 )
                 try:
                     esc_channels.append(
@@ -357,7 +379,11 @@ class LinuxBoard:
                 except (BusError, HalError, OSError) as exc:
                     errors.append(f"{o['_where']}: {exc}")
             self.escs = EscBank(
-                esc_channels, self.clock, b.outputs["arm_time_s"], chips, name="escs",
+                esc_channels,
+                self.clock,
+                b.outputs["arm_time_s"],
+                chips,
+                name="escs",
                 missing=len(pwm_escs) - len(esc_channels),
             )
         else:
@@ -373,17 +399,29 @@ class LinuxBoard:
             if bus is not None:
                 self._closers.append(bus.shutdown)
                 self.escs = DroneCanEscs(
-                    bus, self.clock,
-                    [DroneCanEscChannel(o["name"], o["index"], o["esc_index"], o["node_id"])
-                     for o in can_escs],
-                    node_id=c["node_id"], priority=c["priority"],
+                    bus,
+                    self.clock,
+                    [
+                        DroneCanEscChannel(o["name"], o["index"], o["esc_index"], o["node_id"])
+                        for o in can_escs
+                    ],
+                    node_id=c["node_id"],
+                    priority=c["priority"],
                     status_timeout_s=c["status_timeout_s"],
                 )
         servo_channels: list[tuple[ServoChannel, Any]] = []
         for o in b.servos:
             scfg = ServoChannel(
-                o["name"], o["index"], o["rate_hz"], o["neutral_us"], o["min_us"], o["max_us"],
-                o["us_per_rad"], o["trim_us"], o["reversed"], o["max_deflection_rad"],
+                o["name"],
+                o["index"],
+                o["rate_hz"],
+                o["neutral_us"],
+                o["min_us"],
+                o["max_us"],
+                o["us_per_rad"],
+                o["trim_us"],
+                o["reversed"],
+                o["max_deflection_rad"],
             )
             try:
                 servo_channels.append(
@@ -392,12 +430,24 @@ class LinuxBoard:
             except (BusError, HalError, OSError) as exc:
                 errors.append(f"{o['_where']}: {exc}")
         if b.servos:
-            self.servos = ServoBank(servo_channels, chips, name="servos",
-                                    missing=len(b.servos) - len(servo_channels),
-                                    clock=self.clock)
+            self.servos = ServoBank(
+                servo_channels,
+                chips,
+                name="servos",
+                missing=len(b.servos) - len(servo_channels),
+                clock=self.clock,
+            )
             self.devices.append(DeviceEntry("servos", "servos", "pwm", "", self.servos))
-        self.devices.append(DeviceEntry("escs", "escs", "esc", "", self.escs,
-                                        "" if self.escs is not None else "; ".join(errors)))
+        self.devices.append(
+            DeviceEntry(
+                "escs",
+                "escs",
+                "esc",
+                "",
+                self.escs,
+                "" if self.escs is not None else "; ".join(errors),
+            )
+        )
         for chip in chips:
             chip.flush()
         if strict and errors:
@@ -413,8 +463,14 @@ class LinuxBoard:
         if self.imu is None or self.escs is None:
             raise HalError(f"board file {self.board.source}: no working IMU or no ESCs")
         return Hal(
-            clock=self.clock, imu=self.imu, mag=self.mag, baro=self.baro, position=None,
-            servos=self.servos, escs=self.escs, name=self.board.name,
+            clock=self.clock,
+            imu=self.imu,
+            mag=self.mag,
+            baro=self.baro,
+            position=None,
+            servos=self.servos,
+            escs=self.escs,
+            name=self.board.name,
             extra={"board": self, "devices": self.devices},
         )
 

@@ -44,8 +44,17 @@ class SysfsPwm:
     is the per-tick call: one ``write(2)``, skipped when the value is unchanged."""
 
     __slots__ = (
-        "chip", "channel", "root", "chip_path", "path", "period_ns", "duty_ns", "_duty_fd",
-        "_sleep", "_export_timeout_s", "_os",
+        "chip",
+        "channel",
+        "root",
+        "chip_path",
+        "path",
+        "period_ns",
+        "duty_ns",
+        "_duty_fd",
+        "_sleep",
+        "_export_timeout_s",
+        "_os",
     )
 
     def __init__(

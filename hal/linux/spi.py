@@ -60,9 +60,7 @@ class SpiRegisters:
 
     __slots__ = ("bus", "read_flag", "label", "read_hz", "write_hz", "_frames")
 
-    def __init__(
-        self, bus: SpiBus, read_hz: int, write_hz: int, read_flag: int = 0x80
-    ) -> None:
+    def __init__(self, bus: SpiBus, read_hz: int, write_hz: int, read_flag: int = 0x80) -> None:
         self.bus = bus
         self.read_flag = read_flag
         self.read_hz = read_hz

@@ -71,14 +71,16 @@ class EmulatedSilBackend(SilBackend):
         # the emulated MPU-9250 samples its model at its own output data rate
         self.imu_model = ImuModel(
             dataclasses.replace(self.options.imu, rate_hz=float(imu_spec["sample_rate_hz"])),
-            self.model, self.options.seed,
+            self.model,
+            self.options.seed,
         )
         sources = Sources(
             imu=self.imu_model.sample, mag=self.mag_model.sample, baro=self.baro_model.sample
         )
         clock = self.hal.clock
-        self.opener = EmulatedOpener(bf, clock.monotonic_ns, sources, sysfs_root=sysfs_root,
-                                     pwm_syscalls=self.sysfs)
+        self.opener = EmulatedOpener(
+            bf, clock.monotonic_ns, sources, sysfs_root=sysfs_root, pwm_syscalls=self.sysfs
+        )
         self.board: LinuxBoard = open_board(bf, clock, self.opener)
         self._readback: list[tuple[str, int, Any, Any]] = []
         if outputs:
@@ -113,7 +115,8 @@ class EmulatedSilBackend(SilBackend):
                     self._readback.append((kind, cfg.index, cfg, ("pca", emu, ch.channel)))
                 elif isinstance(ch, SysfsPulse):
                     self._readback.append(
-                        (kind, cfg.index, cfg, ("sysfs", ch.pwm.chip, ch.pwm.channel)))
+                        (kind, cfg.index, cfg, ("sysfs", ch.pwm.chip, ch.pwm.channel))
+                    )
         self.hal.servos = lb.servos
         self.hal.escs = lb.escs
 
@@ -172,7 +175,9 @@ class EmulatedSilBackend(SilBackend):
 
 
 def create_emulated_backend(
-    vehicle: Vehicle, options: SilOptions | None = None, board: str | Path = "overo-summit",
+    vehicle: Vehicle,
+    options: SilOptions | None = None,
+    board: str | Path = "overo-summit",
     outputs: bool = True,
 ) -> EmulatedSilBackend:
     """Factory with :class:`SilBackend`'s signature (the hook for ``mcr sil --hal emulated``)."""
@@ -203,8 +208,9 @@ class FaultEvent:
                 f"{', '.join(_FAULT_KINDS)}"
             )
         try:
-            return FaultEvent(float(parts[2]), parts[0], parts[1],
-                              float(parts[3]) if len(parts) == 4 else 0.02)
+            return FaultEvent(
+                float(parts[2]), parts[0], parts[1], float(parts[3]) if len(parts) == 4 else 0.02
+            )
         except ValueError:
             raise ScenarioError(f"fault {text!r}: T and SECONDS must be numbers") from None
 

@@ -42,10 +42,20 @@ def still_sources(
     g = random.Random(seed).gauss
     gn, an = 0.01 * 0.01745 * 22.4, 300e-6 * 9.80665 * 22.4  # density * sqrt(500 Hz)
     return Sources(
-        imu=lambda t: ImuSample(t, 0, g(0, gn), g(0, gn), g(0, gn), g(0, an), g(0, an),
-                                -9.80665 + g(0, an), temperature_c),
-        mag=lambda t: MagSample(t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004),
-                                0.414 + g(0, 0.004)),
+        imu=lambda t: ImuSample(
+            t,
+            0,
+            g(0, gn),
+            g(0, gn),
+            g(0, gn),
+            g(0, an),
+            g(0, an),
+            -9.80665 + g(0, an),
+            temperature_c,
+        ),
+        mag=lambda t: MagSample(
+            t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004), 0.414 + g(0, 0.004)
+        ),
         baro=lambda t: BaroSample(t, 0, pressure_pa + g(0, 1.2), temperature_c),
     )
 
@@ -97,8 +107,7 @@ class EmulatedOpener(BusOpener):
             self.spi_devs[spec["device"]] = dev
             self.faults[spec["name"]] = dev.faults
         else:
-            bus = self.i2c_buses.setdefault(spec["device"],
-                                            FakeI2c(spec["device"], self.clock))
+            bus = self.i2c_buses.setdefault(spec["device"], FakeI2c(spec["device"], self.clock))
             self.faults[spec["name"]] = bus.attach(spec["address"], emu)
 
     def i2c(self, path: str) -> Any:

@@ -113,7 +113,10 @@ class FakeSpi:
     """Stand-in for ``periphery.SPI`` on one chip select."""
 
     def __init__(
-        self, target: SpiTarget, max_speed: int = 1_000_000, path: str = "spi-fake",
+        self,
+        target: SpiTarget,
+        max_speed: int = 1_000_000,
+        path: str = "spi-fake",
         clock: Callable[[], int] | None = None,
     ) -> None:
         self.target = target

@@ -57,12 +57,18 @@ class EmulatedCanEsc:
                     self.last_cmd = cmd[self.esc_index]
 
     def send_status(
-        self, rpm: int, voltage: float = 11.1, current: float = 2.0,
-        temperature_k: float = 308.15, error_count: int = 0, power_pct: int = 0,
+        self,
+        rpm: int,
+        voltage: float = 11.1,
+        current: float = 2.0,
+        temperature_k: float = 308.15,
+        error_count: int = 0,
+        power_pct: int = 0,
         corrupt_crc: bool = False,
     ) -> None:
-        payload = encode_status(error_count, voltage, current, temperature_k, rpm, power_pct,
-                                self.esc_index)
+        payload = encode_status(
+            error_count, voltage, current, temperature_k, rpm, power_pct, self.esc_index
+        )
         data = frames(payload, STATUS_SIGNATURE, self.tid)
         self.tid = (self.tid + 1) & 0x1F
         if corrupt_crc:

@@ -222,10 +222,16 @@ class Mpu9250Emulator:
                     ax, ay, az = m.accel.invert(s.accel_x_m_s2, s.accel_y_m_s2, s.accel_z_m_s2)
                 temp = s.temperature_c if math.isfinite(s.temperature_c) else self.temperature_c
                 struct.pack_into(
-                    ">7h", r, 0x3B,
-                    _i16(ax * alsb), _i16(ay * alsb), _i16(az * alsb),
+                    ">7h",
+                    r,
+                    0x3B,
+                    _i16(ax * alsb),
+                    _i16(ay * alsb),
+                    _i16(az * alsb),
                     _i16((temp - 21.0) * 333.87),
-                    _i16(gx * glsb), _i16(gy * glsb), _i16(gz * glsb),
+                    _i16(gx * glsb),
+                    _i16(gy * glsb),
+                    _i16(gz * glsb),
                 )
         r[0x3A] |= 0x01  # RAW_DATA_RDY_INT
         # I2C master, SLV0 (RM regs 37-39, 99): one transaction per sample
@@ -238,7 +244,7 @@ class Mpu9250Emulator:
                     if d is None:
                         r[0x36] |= 0x01  # I2C_SLV0_NACK
                     else:
-                        r[0x49:0x49 + length] = d
+                        r[0x49 : 0x49 + length] = d
                 elif not self.mag.write(r[0x26], r[0x63]):
                     r[0x36] |= 0x01
             else:
@@ -258,7 +264,7 @@ class Mpu9250Emulator:
             if en & 0x10:
                 b += r[0x47:0x49]
             if en & 0x01:
-                b += r[0x49:0x49 + (r[0x27] & 0x0F)]
+                b += r[0x49 : 0x49 + (r[0x27] & 0x0F)]
             fifo = self.fifo
             fifo += b
             if len(fifo) > 512:

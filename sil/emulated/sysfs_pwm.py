@@ -79,7 +79,7 @@ class FakeSysfsPwm:
         text = data.decode(errors="replace")
         self.log.append((rel, text.rstrip("\n")))
         parts = rel.split(os.sep)
-        chip = int(parts[0][len("pwmchip"):])
+        chip = int(parts[0][len("pwmchip") :])
         attr = parts[-1]
         ch = int(parts[1][3:]) if len(parts) == 3 else -1
         value = text[:-1] if text.endswith("\n") else None
@@ -96,12 +96,20 @@ class FakeSysfsPwm:
                 self._fail(errno.EBUSY, f"{rel}: channel {n} already exported")
             d = os.path.join(self.root, f"pwmchip{chip}", f"pwm{n}")
             os.makedirs(d)
-            for a, v in (("period", "0"), ("duty_cycle", "0"), ("enable", "0"),
-                         ("polarity", "normal")):
+            for a, v in (
+                ("period", "0"),
+                ("duty_cycle", "0"),
+                ("enable", "0"),
+                ("polarity", "normal"),
+            ):
                 with open(os.path.join(d, a), "w") as fh:
                     fh.write(v + "\n")
-            self.state[(chip, n)] = {"period": 0, "duty_cycle": 0, "enable": 0,
-                                     "polarity": "normal"}
+            self.state[(chip, n)] = {
+                "period": 0,
+                "duty_cycle": 0,
+                "enable": 0,
+                "polarity": "normal",
+            }
             return
         if attr == "unexport":
             self.state.pop((chip, int(value)), None)

@@ -48,9 +48,17 @@ class Truth:
 
     def imu(self, t: int) -> ImuSample:
         g, a = self.gyro, self.accel
-        return ImuSample(t, 0, g[0] + self._n(1e-3), g[1] + self._n(1e-3), g[2] + self._n(1e-3),
-                         a[0] + self._n(5e-3), a[1] + self._n(5e-3), a[2] + self._n(5e-3),
-                         self.temperature_c)
+        return ImuSample(
+            t,
+            0,
+            g[0] + self._n(1e-3),
+            g[1] + self._n(1e-3),
+            g[2] + self._n(1e-3),
+            a[0] + self._n(5e-3),
+            a[1] + self._n(5e-3),
+            a[2] + self._n(5e-3),
+            self.temperature_c,
+        )
 
     def mag(self, t: int) -> MagSample:
         f = self.field
@@ -62,8 +70,13 @@ class Truth:
 
 class MpuRig:
     def __init__(
-        self, rotation=(180.0, 0.0, 0.0), config: Mpu9250Config | None = None,
-        who_am_i: int = 0x71, wia: int = 0x48, bus: str = "spi", truth: Truth | None = None,
+        self,
+        rotation=(180.0, 0.0, 0.0),
+        config: Mpu9250Config | None = None,
+        who_am_i: int = 0x71,
+        wia: int = 0x48,
+        bus: str = "spi",
+        truth: Truth | None = None,
     ) -> None:
         self.clock = Clock()
         self.truth = truth or Truth()
@@ -75,8 +88,7 @@ class MpuRig:
         if bus == "spi":
             self.fake = FakeSpi(self.emu)
             self.faults = self.fake.faults
-            io = SpiRegisters(SpiBus(self.fake, "/dev/spidev1.0", 1_000_000), 10_000_000,
-                              1_000_000)
+            io = SpiRegisters(SpiBus(self.fake, "/dev/spidev1.0", 1_000_000), 10_000_000, 1_000_000)
         else:
             self.fake = FakeI2c("/dev/i2c-1")
             self.faults = self.fake.attach(0x68, self.emu)

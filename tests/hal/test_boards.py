@@ -19,7 +19,9 @@ def test_shipped_overo_summit_matches_the_vehicle():
     assert [x["chip"] for x in b.baros] == ["ms5611"]
     assert [(s["name"], s["index"]) for s in b.servos] == [("roll_pair", 0), ("pitch_pair", 1)]
     assert [(e["name"], e["index"], e["rate_hz"]) for e in b.escs] == [
-        ("upper", 0, 400.0), ("lower", 1, 400.0)]
+        ("upper", 0, 400.0),
+        ("lower", 1, 400.0),
+    ]
     assert b.loop_rate_hz == 500
 
 
@@ -71,9 +73,10 @@ def test_oneshot_and_can_variants():
     assert (e["stop_us"], e["min_us"], e["max_us"]) == (125.0, 125.0, 250.0)
     data = _example()
     data["can"] = {"interface": "virtual", "channel": "x", "node_id": 10}
-    data["esc"] = [{"name": "upper", "index": 0, "driver": "dronecan", "esc_index": 0,
-                    "node_id": 20},
-                   {"name": "lower", "index": 1, "driver": "dronecan", "esc_index": 1}]
+    data["esc"] = [
+        {"name": "upper", "index": 0, "driver": "dronecan", "esc_index": 0, "node_id": 20},
+        {"name": "lower", "index": 1, "driver": "dronecan", "esc_index": 1},
+    ]
     b = parse_board(data, "b.toml")
     assert [e["esc_index"] for e in b.escs] == [0, 1]
 

@@ -95,8 +95,12 @@ def buses():
 def test_virtual_bus_command_and_status(buses):
     fc_bus, esc_bus = buses
     clk = Clock()
-    escs = DroneCanEscs(fc_bus, clk, [DroneCanEscChannel("upper", 0, 0, 20),
-                                      DroneCanEscChannel("lower", 1, 1, 21)], node_id=10)
+    escs = DroneCanEscs(
+        fc_bus,
+        clk,
+        [DroneCanEscChannel("upper", 0, 0, 20), DroneCanEscChannel("lower", 1, 1, 21)],
+        node_id=10,
+    )
     assert isinstance(escs, EscOutputs)
     upper, lower = EmulatedCanEsc(esc_bus, 20, 0), EmulatedCanEsc(esc_bus, 21, 1)
     escs.write([0.5, 1.0], True)
@@ -121,8 +125,9 @@ def test_virtual_bus_command_and_status(buses):
 def test_status_from_the_wrong_node_or_bad_crc_is_ignored_and_silence_is_stale(buses):
     fc_bus, esc_bus = buses
     clk = Clock()
-    escs = DroneCanEscs(fc_bus, clk, [DroneCanEscChannel("upper", 0, 0, 20)], node_id=10,
-                        status_timeout_s=0.5)
+    escs = DroneCanEscs(
+        fc_bus, clk, [DroneCanEscChannel("upper", 0, 0, 20)], node_id=10, status_timeout_s=0.5
+    )
     EmulatedCanEsc(esc_bus, 33, 0).send_status(rpm=1)  # impostor node
     EmulatedCanEsc(esc_bus, 20, 0).send_status(rpm=2, corrupt_crc=True)
     escs.poll()

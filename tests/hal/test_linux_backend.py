@@ -33,8 +33,9 @@ def emulated(tmp_path):
     board = _board()
     fake = FakeSysfsPwm(str(tmp_path), {0: 1, 1: 1})
     truth = Truth(accel=(0.0, 0.0, -9.80665), gyro=(0.0, 0.0, 0.1))
-    op = EmulatedOpener(board, clk, _truth_sources(truth), sysfs_root=str(tmp_path),
-                        pwm_syscalls=fake)
+    op = EmulatedOpener(
+        board, clk, _truth_sources(truth), sysfs_root=str(tmp_path), pwm_syscalls=fake
+    )
 
     def wait(s):
         clk.advance_s(s)
@@ -72,9 +73,12 @@ def test_hal_roles_and_protocols(emulated):
 def test_outputs_start_safe_and_follow_commands(emulated):
     clk, hal, op, fake = emulated
     pca = op.chips["pca0"]
-    assert fake.log[:4] == [("pwmchip0/export", "0"), ("pwmchip0/pwm0/period", "2500000"),
-                            ("pwmchip0/pwm0/duty_cycle", "1000000"),
-                            ("pwmchip0/pwm0/enable", "1")]
+    assert fake.log[:4] == [
+        ("pwmchip0/export", "0"),
+        ("pwmchip0/pwm0/period", "2500000"),
+        ("pwmchip0/pwm0/duty_cycle", "1000000"),
+        ("pwmchip0/pwm0/enable", "1"),
+    ]
     assert fake.violations == []
     assert pca.pulse_us(0) == pytest.approx(1500.0, abs=5.0)
     hal.escs.write([0.5, 0.5], True)
@@ -94,8 +98,9 @@ def test_wrong_imu_identity_refuses_to_start(tmp_path):
     clk = Clock()
     board = _board()
     fake = FakeSysfsPwm(str(tmp_path), {0: 1, 1: 1})
-    op = EmulatedOpener(board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path),
-                        pwm_syscalls=fake)
+    op = EmulatedOpener(
+        board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path), pwm_syscalls=fake
+    )
     op.chips["imu0"].who_am_i = 0x70
     op.chips["imu0"].regs[0x75] = 0x70
     with pytest.raises(DeviceIdentityError) as ei:
@@ -109,8 +114,9 @@ def test_missing_spi_device_is_one_line(tmp_path):
     clk = Clock()
     board = _board()
     fake = FakeSysfsPwm(str(tmp_path), {0: 1, 1: 1})
-    op = EmulatedOpener(board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path),
-                        pwm_syscalls=fake)
+    op = EmulatedOpener(
+        board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path), pwm_syscalls=fake
+    )
     op.spi_devs.clear()
     with pytest.raises(HalError, match="imu imu0: cannot open /dev/spidev1.0"):
         create_backend(board, clock=clk, opener=op, wait=lambda s: clk.advance_s(s))
@@ -120,8 +126,9 @@ def test_dead_baro_keeps_the_hal_with_baro_failed(tmp_path):
     clk = Clock()
     board = _board()
     fake = FakeSysfsPwm(str(tmp_path), {0: 1, 1: 1})
-    op = EmulatedOpener(board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path),
-                        pwm_syscalls=fake)
+    op = EmulatedOpener(
+        board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path), pwm_syscalls=fake
+    )
     op.faults["baro0"].vanish()
     hal = create_backend(board, clock=clk, opener=op, wait=lambda s: clk.advance_s(s))
     assert hal.baro.health() is Health.FAILED and hal.imu.health() is Health.OK

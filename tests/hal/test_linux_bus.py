@@ -40,7 +40,7 @@ class _Regs:
             self.mem[(self.ptr + i) & 0xFF] = v
 
     def i2c_read(self, n):
-        return bytes(self.mem[self.ptr:self.ptr + n])
+        return bytes(self.mem[self.ptr : self.ptr + n])
 
 
 def test_i2c_register_read_write_and_nak():

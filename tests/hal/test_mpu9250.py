@@ -30,18 +30,22 @@ def test_start_up_is_non_blocking_and_takes_the_datasheet_waits():
 @pytest.mark.parametrize("bus", ["spi", "i2c"])
 def test_scaling_and_rotation_round_trip(bus):
     truth = Truth(noise=False, gyro=(0.1, -0.2, 0.3), accel=(0.5, -0.4, -9.7))
-    rig = MpuRig(rotation=(180.0, 0.0, 90.0), bus=bus, truth=truth,
-                 config=Mpu9250Config(spi=bus == "spi", stuck_window_s=10.0))
+    rig = MpuRig(
+        rotation=(180.0, 0.0, 90.0),
+        bus=bus,
+        truth=truth,
+        config=Mpu9250Config(spi=bus == "spi", stuck_window_s=10.0),
+    )
     _, mag = rig.tick(150)
     imu, _ = rig.tick(50)
     s = imu[-1]
     glsb = math.radians(1.0 / 65.5)  # +-500 dps
     alsb = 9.80665 / 4096.0  # +-8 g
-    for got, want in zip((s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s), truth.gyro,
-                         strict=True):
+    for got, want in zip((s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s), truth.gyro, strict=True):
         assert abs(got - want) <= glsb
-    for got, want in zip((s.accel_x_m_s2, s.accel_y_m_s2, s.accel_z_m_s2), truth.accel,
-                         strict=True):
+    for got, want in zip(
+        (s.accel_x_m_s2, s.accel_y_m_s2, s.accel_z_m_s2), truth.accel, strict=True
+    ):
         assert abs(got - want) <= alsb
     assert abs(s.temperature_c - truth.temperature_c) < 0.01
     m = mag[-1]

@@ -69,9 +69,12 @@ def test_esc_pwm_oneshot_arming_and_stop():
     clk = Clock()
     pwm, one = _Rec(), _Rec()
     bank = EscBank(
-        [(EscChannel("upper", 0), pwm),
-         (EscChannel("lower", 1, "oneshot125", 1000.0, 125.0, 125.0, 250.0), one)],
-        clk, arm_time_s=2.0,
+        [
+            (EscChannel("upper", 0), pwm),
+            (EscChannel("lower", 1, "oneshot125", 1000.0, 125.0, 125.0, 250.0), one),
+        ],
+        clk,
+        arm_time_s=2.0,
     )
     assert isinstance(bank, EscOutputs)
     bank.write([0.5, 0.5], True)
@@ -102,8 +105,13 @@ def test_pca9685_prescale_pulses_and_one_block_write():
     assert chip.start()
     assert emu.regs[0xFE] == 121 and emu.prescale_ignored == 0
     assert not emu.regs[0x00] & 0x10  # awake
-    bank = ServoBank([(ServoChannel("roll", 0), PcaPulse(chip, 0)),
-                      (ServoChannel("pitch", 1), PcaPulse(chip, 1))], [chip])
+    bank = ServoBank(
+        [
+            (ServoChannel("roll", 0), PcaPulse(chip, 0)),
+            (ServoChannel("pitch", 1), PcaPulse(chip, 1)),
+        ],
+        [chip],
+    )
     before = fake.bytes_moved
     bank.write([0.1, -0.2])
     assert fake.bytes_moved - before == 1 + 1 + 8  # one write: address, register, 2 x 4

@@ -59,18 +59,26 @@ def test_mpu9250_real(bus):
 
         path, addr = _dev_addr(_env("MCR_TEST_MPU9250_I2C"), 0x68)
         io = I2cRegisters(I2cBus.open(path), addr)
-    drv = Mpu9250(io, _Mono(), ImuMounting(Mounting(), Mounting()), Mounting(),
-                  Mpu9250Config(spi=bus == "spi"))
+    drv = Mpu9250(
+        io,
+        _Mono(),
+        ImuMounting(Mounting(), Mounting()),
+        Mounting(),
+        Mpu9250Config(spi=bus == "spi"),
+    )
     _run(drv.imu.read, 0.5)
     samples = _run(drv.imu.read, 1.0)
     mags = _run(drv.mag.read, 0.5)
     assert drv.who_am_i == 0x71 and drv.imu.health() is Health.OK
     assert len(samples) > 300
-    g = [math.sqrt(s.accel_x_m_s2 ** 2 + s.accel_y_m_s2 ** 2 + s.accel_z_m_s2 ** 2)
-         for s in samples]
+    g = [math.sqrt(s.accel_x_m_s2**2 + s.accel_y_m_s2**2 + s.accel_z_m_s2**2) for s in samples]
     assert abs(sum(g) / len(g) - 9.81) < 0.6  # at rest on the bench
-    assert mags and 0.2 < math.sqrt(mags[-1].x_gauss ** 2 + mags[-1].y_gauss ** 2
-                                    + mags[-1].z_gauss ** 2) < 0.7
+    assert (
+        mags
+        and 0.2
+        < math.sqrt(mags[-1].x_gauss ** 2 + mags[-1].y_gauss ** 2 + mags[-1].z_gauss ** 2)
+        < 0.7
+    )
 
 
 def test_ms5611_real():

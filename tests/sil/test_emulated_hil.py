@@ -54,7 +54,11 @@ def test_hover_recovery_survives_bus_faults_mid_flight():
     assert hal["imu0.mag"]["health"] == "DEGRADED"
     assert hal["imu0.mag"]["flags"] in ("STUCK", "STALE")
     assert [f["fault"] for f in summary["faults"]] == [
-        "imu0:eio", "baro0:vanish", "baro0:restore", "imu0.mag:stuck"]
+        "imu0:eio",
+        "baro0:vanish",
+        "baro0:restore",
+        "imu0.mag:stuck",
+    ]
 
 
 def test_outputs_reach_the_sil_actuators_through_the_chips():

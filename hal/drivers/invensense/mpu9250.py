@@ -444,8 +444,18 @@ class Mpu9250:
         return self._emit(now - self.period_ns // 2, now, frame, sat, gx, gy, gz, ax, ay, az, t)
 
     def _emit(
-        self, t_ns: int, now: int, frame: tuple[int, ...], sat: bool,
-        gx: float, gy: float, gz: float, ax: float, ay: float, az: float, t: float,
+        self,
+        t_ns: int,
+        now: int,
+        frame: tuple[int, ...],
+        sat: bool,
+        gx: float,
+        gy: float,
+        gz: float,
+        ax: float,
+        ay: float,
+        az: float,
+        t: float,
     ) -> ImuSample:
         h = self.h
         h.samples += 1
@@ -453,8 +463,13 @@ class Mpu9250:
         h.set(HF.STALE, False)
         lf = self.last_frame
         if (
-            lf is not None and frame[0] == lf[0] and frame[1] == lf[1] and frame[2] == lf[2]
-            and frame[4] == lf[4] and frame[5] == lf[5] and frame[6] == lf[6]
+            lf is not None
+            and frame[0] == lf[0]
+            and frame[1] == lf[1]
+            and frame[2] == lf[2]
+            and frame[4] == lf[4]
+            and frame[5] == lf[5]
+            and frame[6] == lf[6]
         ):
             if now - self.same_since_ns > self.cfg.stuck_window_s * 1e9:
                 if not h.flags & HF.STUCK:

@@ -193,8 +193,9 @@ class Ms5611(BusDriver):
             if crc4(words) != words[7] & 0xF or all(w == words[0] for w in words):
                 h.crc_errors += 1
                 self.prom_attempts += 1
-                h.last_error = f"PROM CRC-4 mismatch (read 0x{words[7] & 0xF:x}, computed " \
-                    f"0x{crc4(words):x})"
+                h.last_error = (
+                    f"PROM CRC-4 mismatch (read 0x{words[7] & 0xF:x}, computed 0x{crc4(words):x})"
+                )
                 if self.prom_attempts >= 3:
                     h.identity_errors += 1
                     h.set(HF.IDENTITY, True)

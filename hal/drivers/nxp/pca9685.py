@@ -115,9 +115,7 @@ class Pca9685(BusDriver):
     def flush(self) -> bool:
         """Write every changed channel, one I2C write from the lowest to the highest."""
         if not self.started:
-            if self.h.flags & HF.FAILED and not self.recovery_due(
-                self.clock.monotonic_ns()
-            ):
+            if self.h.flags & HF.FAILED and not self.recovery_due(self.clock.monotonic_ns()):
                 return False
             if not self.start():
                 return False
