@@ -173,7 +173,10 @@ class Gcs:
             if until is not None and until(msg):
                 return msg
         if until is not None:
-            raise AssertionError(f"timed out; texts: {self.texts[-10:]}")
+            raise AssertionError(
+                f"timed out; texts: {self.texts[-10:]}; last position "
+                f"{self.last.get('LOCAL_POSITION_NED')}; "
+                f"last heartbeat {self.last.get('HEARTBEAT')}")
         return None
 
     def command(self, cmd: int, *p: float) -> int:
@@ -200,18 +203,19 @@ def test_fly_over_mavlink_arm_takeoff_move_land(vehicle):
         g.pump(5, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == Mode.ARMED)
         assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == (
             M.MAV_RESULT_ACCEPTED)
-        g.pump(10, lambda m: m.get_type() == "LOCAL_POSITION_NED" and abs(
+        # generous timeouts: a loaded 2-core machine slows the real-time SIL, not the physics
+        g.pump(20, lambda m: m.get_type() == "LOCAL_POSITION_NED" and abs(
             m.z - (ground.z - 1.0)) < 0.1 and abs(m.vz) < 0.2)
         z_hover = ground.z - 1.0
         g.m.mav.set_position_target_local_ned_send(
             0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000, 0.8, -0.4, z_hover,
             0, 0, 0, 0, 0, 0, 0, 0)
-        g.pump(10, lambda m: m.get_type() == "LOCAL_POSITION_NED" and math.hypot(
+        g.pump(20, lambda m: m.get_type() == "LOCAL_POSITION_NED" and math.hypot(
             m.x - 0.8, m.y + 0.4) < 0.15 and abs(m.z - z_hover) < 0.15)
         att = g.pump(2, lambda m: m.get_type() == "ATTITUDE")
         assert abs(att.roll) < 0.2 and abs(att.pitch) < 0.2  # hovering, not tumbling
         assert g.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
-        g.pump(15, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == Mode.ARMED)
+        g.pump(25, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == Mode.ARMED)
         pos = g.pump(2, lambda m: m.get_type() == "LOCAL_POSITION_NED")
         assert abs(pos.z - ground.z) < 0.1  # on the ground: neither bounced nor sunk
         assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
