@@ -75,6 +75,7 @@ USER_I2C_IF_DIS = 0x10
 USER_FIFO_RST = 0x04
 USER_RESET_BITS = 0x07  # FIFO_RST, I2C_MST_RST, SIG_COND_RST: self-clearing, not checked
 
+CONFIG_PER_CALL = 8  # configuration registers written or verified per start-up call
 FIFO_SIZE = 512  # PS 3.1 / RM reg 114 (13-bit count, 512-byte FIFO)
 FRAME = 14  # accel 6 + temp 2 + gyro 6
 _FRAME = struct.Struct(">7h")
@@ -172,6 +173,8 @@ class Mpu9250:
         self.state = _PROBE
         self.deadline_ns = 0
         self.config_attempts = 0
+        self.cfg_pos = 0
+        self.cfg_ok = True
         self.check_index = 0
         self.reads = 0
         self.last_frame: tuple[int, ...] | None = None
@@ -288,19 +291,36 @@ class Mpu9250:
                 self.deadline_ns = now + 35_000_000
             return False
         if st in (_WAKE_WAIT, _CONFIG):
-            for reg, val, _mask in self.config_table:
-                if not self._wr(reg, val):
-                    return False
-            ok = True
-            for reg, val, mask in self.config_table:
-                rd = self._rd_cfg(reg, 1)
-                if rd is None:
-                    return False
-                if rd[0] & mask != val & mask:
-                    ok = False
-            if not ok:
+            # write, then read back, the register table a few registers per call, so a
+            # restart in flight never costs one tick more than ~8 small transfers
+            tbl = self.config_table
+            n = len(tbl)
+            if st == _WAKE_WAIT:
+                self.state = _CONFIG
+                self.cfg_pos = 0
+                self.cfg_ok = True
+            i = self.cfg_pos
+            stop = min(i + CONFIG_PER_CALL, 2 * n)
+            while i < stop:
+                reg, val, mask = tbl[i % n]
+                if i < n:
+                    if not self._wr(reg, val):
+                        return False
+                else:
+                    rd = self._rd_cfg(reg, 1)
+                    if rd is None:
+                        return False
+                    if rd[0] & mask != val & mask:
+                        self.cfg_ok = False
+                i += 1
+                self.cfg_pos = i
+            if i < 2 * n:
+                return False
+            if not self.cfg_ok:
                 self.config_attempts += 1
                 h.last_error = "configuration did not read back"
+                self.cfg_pos = 0
+                self.cfg_ok = True
                 if self.config_attempts >= 3:
                     h.set(HF.FAILED, True)
                     self._bus.failed_at_ns = now or 1

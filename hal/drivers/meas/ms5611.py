@@ -135,6 +135,7 @@ class Ms5611(BusDriver):
         self.same_since_ns = 0
         self.last_sample_ns = 0
         self.prom_attempts = 0
+        self._prom_words: list[int] = []
         self.out_of_range = False
 
     def _cmd(self, cmd: int) -> bool:
@@ -149,6 +150,7 @@ class Ms5611(BusDriver):
 
     def on_failed(self) -> None:
         self.state = _FAILED
+        self._prom_words.clear()
 
     def _adc(self) -> int | None:
         d = self._cread(CMD_ADC_READ, 3)
@@ -184,12 +186,19 @@ class Ms5611(BusDriver):
             self.state = _PROM
             st = _PROM
         if st == _PROM:
-            words = []
-            for i in range(8):
+            # two PROM words per call: a recovery in flight stays a few transfers a tick
+            words = self._prom_words
+            for _ in range(2):
+                i = len(words)
                 d = self._cread(CMD_PROM_READ + 2 * i, 2)
                 if d is None:
+                    words.clear()
                     return
                 words.append((d[0] << 8) | d[1])
+            if len(words) < 8:
+                return
+            words = list(words)
+            self._prom_words.clear()
             if crc4(words) != words[7] & 0xF or all(w == words[0] for w in words):
                 h.crc_errors += 1
                 self.prom_attempts += 1
