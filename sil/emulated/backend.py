@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import inspect
 import tempfile
 import time
 from collections.abc import Sequence
@@ -257,8 +258,9 @@ def run_emulated_scenario(
 ) -> dict[str, Any]:
     """A lockstep SIL flight of scenario ``name`` through the emulated board's drivers.
 
-    Until ``sil.runner.Flight`` takes a backend factory, the runner's ``SilBackend`` name is
-    swapped for the duration of the construction (single-threaded, restored in ``finally``).
+    If ``sil.runner.Flight`` takes a ``backend_factory`` it is used; until then the runner's
+    ``SilBackend`` name is swapped for the duration of the construction (single-threaded,
+    restored in ``finally``).
     ``faults`` are applied at their times after release; the summary gets each device's
     health and counters at the end.
     """
@@ -274,11 +276,14 @@ def run_emulated_scenario(
     def factory(vehicle: Vehicle, opts: SilOptions) -> EmulatedSilBackend:
         return EmulatedSilBackend(vehicle, opts, board, outputs)
 
-    runner.SilBackend = factory  # type: ignore[misc, assignment]
-    try:
-        flight = runner.Flight(scenario, seed=seed)
-    finally:
-        runner.SilBackend = original  # type: ignore[misc]
+    if "backend_factory" in inspect.signature(runner.Flight).parameters:
+        flight = runner.Flight(scenario, seed=seed, backend_factory=factory)  # type: ignore[call-arg]
+    else:
+        runner.SilBackend = factory  # type: ignore[misc, assignment]
+        try:
+            flight = runner.Flight(scenario, seed=seed)
+        finally:
+            runner.SilBackend = original  # type: ignore[misc]
     be = flight.backend
     assert isinstance(be, EmulatedSilBackend)
     for ev in faults:
