@@ -95,7 +95,10 @@ def prearm_failures(view: VehicleView, params: ParamTable, now_ns: int) -> list[
     if flags & EST_MOVING:
         out.append("estimator: vehicle moving")
     imu = view.imu
-    g = [imu.get(k, math.nan) for k in ("gx", "gy", "gz")]
+    # Rates: the estimator's bias-corrected ones (a raw MEMS gyro's bias alone can exceed the
+    # limit); specific force: the raw accelerometer.
+    g = [view.telemetry.get(k, math.nan) for k in ("rate_x_rad_s", "rate_y_rad_s",
+                                                   "rate_z_rad_s")]
     a = [imu.get(k, math.nan) for k in ("ax", "ay", "az")]
     if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in g + a):
         out.append("no valid IMU sample")

@@ -90,7 +90,8 @@ class Rig:
     # time and records
     def feed(self) -> None:
         s = self.service
-        s.on_record(Kind.TELEMETRY, self.now, telemetry_values(self.mode, self.est_flags))
+        s.on_record(Kind.TELEMETRY, self.now, telemetry_values(self.mode, self.est_flags,
+                                                               rate_z_rad_s=self.gz))
         s.on_record(Kind.IMU, self.now, imu_values(self.gz))
         s.on_record(Kind.BARO, self.now, (0xFE000000, 101325.0, 20.0))
 

@@ -233,3 +233,21 @@ def test_timesync_answered(rig):
     ts = [m for m in msgs if m.get_type() == "TIMESYNC"]
     assert len(ts) == 1 and ts[0].ts1 == 123456789 and ts[0].tc1 > 0
     assert rig.wait_for(is_type("SYSTEM_TIME")).time_boot_ms > 0
+
+
+def test_prearm_stillness_uses_bias_corrected_rates(rig):
+    from mavlink_rig import imu_values, telemetry_values
+
+    from firmware.bridge.records import Kind
+    from firmware.companion.mavlink.commands import prearm_failures
+
+    rig.run(50 * MS)
+    s = rig.service
+    s.on_record(Kind.IMU, rig.now, imu_values(gz=0.3))  # raw gyro bias 17 deg/s
+    s.on_record(Kind.TELEMETRY, rig.now, telemetry_values(0, 0, rate_z_rad_s=0.0))
+    assert prearm_failures(s.view, rig.table, rig.now) == []
+    s.on_record(Kind.TELEMETRY, rig.now, telemetry_values(0, 0, rate_z_rad_s=0.3))
+    assert any("moving" in f for f in prearm_failures(s.view, rig.table, rig.now))
+    s.on_record(Kind.IMU, rig.now, imu_values(az=-12.0))  # being lifted
+    s.on_record(Kind.TELEMETRY, rig.now, telemetry_values(0, 0))
+    assert any("not still" in f for f in prearm_failures(s.view, rig.table, rig.now))
