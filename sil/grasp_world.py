@@ -49,13 +49,14 @@ from firmware.param_defs import default_table
 from firmware.params import ParamTable
 from firmware.state import ActuatorCommand, ControlOutput, EstimatorState, Setpoint
 from hal.frames import quat_rotate
+from hal.interfaces import Hal
 from sil.actuators import EscModel
 from sil.plate import N_STATE as PLATE_N
 from sil.plate import PlateSpec, PointContact, plate_deriv, rim_contact_points
 from sil.quadrotor_dynamics import N_STATE as QUAD_N
 from sil.quadrotor_dynamics import QuadParams, normalize_quat_in, quad_deriv
 
-SCENARIOS = ("grasp", "grasp-manipulate", "grasp-table2")
+SCENARIOS = ("grasp", "grasp-manipulate", "grasp-table2", "grasp-loop", "grasp-manipulate-loop")
 PLATE_CENTRE = (1.25, 1.25, -1.0)
 CONTACT_AZIMUTH_DEG = (225.0, 315.0, 45.0, 135.0)
 CONTACT_HEIGHT_M = (-0.02, 0.02, -0.02, 0.02)  # plate frame z (down): 1, 3 above mid-plane
@@ -78,6 +79,12 @@ class GraspConfig:
     rank_hz: int = 25  # rate of the rank/singular-value monitor (the SVDs), Hz
     log_hz: int = 50
     start_jitter_m: float = 0.0  # seeded perturbation of Table 1's start points
+    # "truth": controller fed the true state (hypothesis (b)); "loop": each vehicle's full
+    # FlightLoop (estimator, modes) on its own SIL HAL (sensor models sampling the world)
+    firmware: str = "truth"
+    # parameter values the scenario sets on top of the table (name, value)
+    param_overrides: tuple[tuple[str, float], ...] = ()
+    pre_s: float = 2.0  # loop mode: estimator start-up (EST_INIT_N), arm, take-off before t=0
 
 
 def config_for(name: str, seed: int) -> GraspConfig:
@@ -88,6 +95,15 @@ def config_for(name: str, seed: int) -> GraspConfig:
         return GraspConfig(name=name, lift=True, start_jitter_m=jitter)
     if name == "grasp-table2":
         return GraspConfig(name=name, approach_rate=4.0, start_jitter_m=jitter)
+    # with the estimator in the loop the relay of sigma' = sgn(S_q) and the bang-bang u' of
+    # eqs. 40-42 turn the estimate's noise into chatter: boundary layer and equivalent u'
+    loop_params = (("QSM_POS_BL", 0.05), ("QSM_UDOT_MODE", 1))
+    if name == "grasp-loop":
+        return GraspConfig(name=name, start_jitter_m=jitter, firmware="loop",
+                           param_overrides=loop_params)
+    if name == "grasp-manipulate-loop":
+        return GraspConfig(name=name, lift=True, start_jitter_m=jitter, firmware="loop",
+                           param_overrides=loop_params)
     raise ScenarioError(f"unknown grasp scenario {name!r} (known: {', '.join(SCENARIOS)})")
 
 
@@ -149,6 +165,111 @@ class _Craft:
             self.wc[i] = e.w_cmd
 
 
+class _CraftView:
+    """What the SIL sensor models sample of one vehicle (McrDynamics' attribute names)."""
+
+    def __init__(self, craft: _Craft, world: GraspWorld) -> None:
+        self.c = craft
+        self.w = world
+        self.x = craft.x
+        self.sf_x = self.sf_y = 0.0
+        self.sf_z = -craft.P.g
+
+    pn = property(lambda s: s.x[0])
+    pe = property(lambda s: s.x[1])
+    pd = property(lambda s: s.x[2])
+    vn = property(lambda s: s.x[3])
+    ve = property(lambda s: s.x[4])
+    vd = property(lambda s: s.x[5])
+    qw = property(lambda s: s.x[6])
+    qx = property(lambda s: s.x[7])
+    qy = property(lambda s: s.x[8])
+    qz = property(lambda s: s.x[9])
+    p = property(lambda s: s.x[10])
+    q = property(lambda s: s.x[11])
+    r = property(lambda s: s.x[12])
+    t_s = property(lambda s: s.w.t_ns * 1e-9)
+
+    def update_specific_force(self, held: bool) -> None:
+        """Accelerometer truth: (-T e_z) / m + R^T (contact + drag) / m, body FRD."""
+        c, x, P = self.c, self.x, self.c.P
+        if held:
+            self.sf_x, self.sf_y, self.sf_z = quat_rotate(
+                x[6], -x[7], -x[8], -x[9], 0.0, 0.0, -P.g)
+            return
+        kt = P.kt
+        thrust = kt * (x[13] * x[13] + x[14] * x[14] + x[15] * x[15] + x[16] * x[16])
+        vn, ve, vd = x[3], x[4], x[5]
+        sp = math.sqrt(vn * vn + ve * ve + vd * vd)
+        e = c.ext
+        fn = e[0] - P.kd_xy * sp * vn
+        fe = e[1] - P.kd_xy * sp * ve
+        fd = e[2] - P.kd_z * sp * vd
+        bx, by, bz = quat_rotate(x[6], -x[7], -x[8], -x[9], fn, fe, fd)
+        im = P.inv_m
+        self.sf_x, self.sf_y, self.sf_z = bx * im, by * im, (bz - thrust) * im
+
+
+class _WorldClock:
+    __slots__ = ("w",)
+
+    def __init__(self, w: GraspWorld) -> None:
+        self.w = w
+
+    def monotonic_ns(self) -> int:
+        return self.w.t_ns
+
+
+class _CraftHal:
+    """One vehicle's SIL HAL in the grasp world: the sensor models of sil/sensors.py on its
+    view, the HAL device objects of sil/backend.py, its four ESC models."""
+
+    def __init__(self, craft: _Craft, world: GraspWorld, seed: int) -> None:
+        from sil.backend import SimBaro, SimImu, SimMag, SimPosition
+        from sil.quad_backend import QuadSimEscs
+        from sil.sensors import (
+            BaroModel,
+            BaroSpec,
+            ImuModel,
+            ImuSpec,
+            MagModel,
+            MagSpec,
+            PositionModel,
+            PositionSpec,
+        )
+
+        self.view = _CraftView(craft, world)
+        rate = float(world.cfg.loop_hz)
+        self.imu_model = ImuModel(ImuSpec(rate_hz=rate), self.view, seed)  # type: ignore[arg-type]
+        self.mag_model = MagModel(MagSpec(), self.view, seed)  # type: ignore[arg-type]
+        self.baro_model = BaroModel(BaroSpec(), self.view, seed)  # type: ignore[arg-type]
+        self.pos_model = PositionModel(PositionSpec(), self.view, seed)  # type: ignore[arg-type]
+        self.imu, self.mag, self.baro, self.pos = SimImu(), SimMag(), SimBaro(), SimPosition()
+        self.escs = QuadSimEscs(craft.escs, self.view)  # type: ignore[arg-type]
+        self.period = [int(round(1e9 / r)) for r in (rate, 100.0, 50.0, 100.0)]
+        self.next = [0, 0, 0, 0]
+        self.hal = Hal(clock=_WorldClock(world), imu=self.imu, mag=self.mag, baro=self.baro,
+                       position=self.pos, servos=None, escs=self.escs, name="sil-grasp")
+
+    def sample(self, t_ns: int) -> None:
+        nxt, per = self.next, self.period
+        if t_ns >= nxt[0]:
+            self.imu.fresh = self.imu_model.sample(t_ns)
+            nxt[0] += per[0]
+        if t_ns >= nxt[1]:
+            self.mag.fresh = self.mag_model.sample(t_ns)
+            nxt[1] += per[1]
+        if t_ns >= nxt[2]:
+            self.baro.fresh = self.baro_model.sample(t_ns)
+            nxt[2] += per[2]
+        if t_ns >= nxt[3]:
+            self.pos_model.measure(t_ns)
+            nxt[3] += per[3]
+        fix = self.pos_model.deliver(t_ns)
+        if fix is not None:
+            self.pos.fresh = fix
+
+
 class GraspWorld:
     """Lockstep world of the grasp scenarios. ``step()`` advances one loop period."""
 
@@ -156,7 +277,12 @@ class GraspWorld:
                  params: ParamTable | None = None) -> None:
         self.cfg = cfg
         self.vehicle = vehicle or load_vehicle("quad")
-        self.params = params or default_table()
+        table = default_table()
+        if params is not None:
+            table.update(params.values())  # a copy: the caller's table is not changed
+        if cfg.param_overrides:
+            table.update(dict(cfg.param_overrides))
+        self.params = table
         self.dt = 1.0 / cfg.loop_hz
         self.t = 0.0
         self.n_tick = 0
@@ -200,6 +326,13 @@ class GraspWorld:
         self.log = _Log()
         self._all_latched = False
         self.first_within: list[float] = [math.inf] * 4
+        self.t_ns = 0  # loop mode: simulated clock from the start of the pre-phase
+        self.loops: list = []
+        self.hals: list[_CraftHal] = []
+        if cfg.firmware == "loop":
+            self._init_loops(seed)
+        elif cfg.firmware != "truth":
+            raise ScenarioError(f"grasp firmware mode {cfg.firmware!r} unknown (truth, loop)")
         self.dist_at_tb: list[float] = [math.nan] * 4
 
     def _tip_offset(self, i: int) -> tuple[float, float, float]:
@@ -208,6 +341,79 @@ class GraspWorld:
         end = ApproachPlan(i).end_point()
         cx, cy, cz = self.plan_pts[i]
         return (PLATE_CENTRE[0] + cx - end[0], PLATE_CENTRE[1] + cy - end[1], cz)
+
+    def _init_loops(self, seed: int) -> None:
+        """Loop mode: a FlightLoop per vehicle on its own HAL; estimator start-up, arm and
+        take-off happen while the vehicles and the plate are held (t < 0)."""
+        from firmware.commands import CommandId
+        from firmware.loop import FlightLoop
+
+        self.dt_ns = 1_000_000_000 // self.cfg.loop_hz
+        for c in self.crafts:
+            h = _CraftHal(c, self, seed * 16 + c.index + 1)
+            self.hals.append(h)
+            loop = FlightLoop(h.hal, self.vehicle, self.params)
+            c.ctrl = loop.controller
+            self.loops.append(loop)
+        pre = self.cfg.pre_s
+        n_pre = int(round(pre * self.cfg.loop_hz))
+        self.t = -pre
+        for k in range(n_pre):
+            for h in self.hals:
+                h.view.update_specific_force(True)
+                h.sample(self.t_ns)
+            if k == n_pre - int(round(0.7 * self.cfg.loop_hz)):
+                for loop in self.loops:
+                    loop.command(CommandId.ARM)
+            if k == n_pre - int(round(0.5 * self.cfg.loop_hz)):
+                for loop in self.loops:
+                    loop.command(CommandId.TAKEOFF)
+            for c, loop in zip(self.crafts, self.loops, strict=True):
+                loop.tick()
+                for i in range(4):
+                    c.wc[i] = c.escs[i].w_cmd
+                # held: rotors follow their commands, the body does not move
+                a = math.exp(-self.dt / c.P.tau_m)
+                for i in range(4):
+                    c.x[13 + i] = c.wc[i] + (c.x[13 + i] - c.wc[i]) * a
+            self.t_ns += self.dt_ns
+            self.t = self.t_ns * 1e-9 - pre
+        self.t = 0.0
+        for loop in self.loops:
+            loop.controller.reset()  # t0 of S_d, sigma and the TBG: the scenario start
+        for h in self.hals:
+            h.view.update_specific_force(False)
+            h.sample(self.t_ns)
+
+    def _step_loops(self) -> None:
+        dt = self.dt
+        if self.n_tick % self._coord_div == 0:
+            self._coordinator()
+        for c, loop in zip(self.crafts, self.loops, strict=True):
+            assert c.ref is not None
+            c.ref.fill(self.t, loop.sp)
+            loop.tick()
+            for i in range(4):
+                c.wc[i] = c.escs[i].w_cmd
+            o, last, tv = loop.ctrl, c.last_cmd, c.tv
+            c.sp, c.out = loop.sp, loop.ctrl
+            if self.n_tick:
+                tv[0] += abs(o.thrust_n - last[0])
+                tv[1] += abs(o.tau_x_nm - last[1])
+                tv[2] += abs(o.tau_y_nm - last[2])
+                tv[3] += abs(o.tau_z_nm - last[3])
+            last[0], last[1], last[2], last[3] = o.thrust_n, o.tau_x_nm, o.tau_y_nm, o.tau_z_nm
+        if self.n_tick % self._log_div == 0:
+            self._contact_forces([c.x for c in self.crafts], self.xp)
+            self.log.record(self)
+        self._physics(dt)
+        self.n_tick += 1
+        self.t = self.n_tick * dt
+        self.t_ns += self.dt_ns
+        for h in self.hals:
+            h.view.update_specific_force(False)
+            h.sample(self.t_ns)
+        self._grippers()
 
     # -- physics ------------------------------------------------------------------------
     def _contact_forces(self, xs: list[list[float]], xp: list[float]) -> None:
@@ -372,6 +578,9 @@ class GraspWorld:
 
     # -- the period -----------------------------------------------------------------------
     def step(self) -> None:
+        if self.loops:
+            self._step_loops()
+            return
         dt = self.dt
         if self.n_tick % self._coord_div == 0:
             self._coordinator()
@@ -510,6 +719,8 @@ GRASP_SCENARIOS: dict[str, tuple[str, float]] = {
     "grasp": ("Case 1 (§7.3.1): four quadrotors grasp the plate at t_b = 1.88 s and hold it", 4.0),
     "grasp-manipulate": ("Case 2 (§7.3.2): grasp, lift, then Table 5's up-and-down", 12.0),
     "grasp-table2": ("Case 1 with Table 2's approach rate as printed (4 /s; not admissible)", 4.0),
+    "grasp-loop": ("Case 1 with each vehicle's FlightLoop + estimator on its SIL HAL", 4.0),
+    "grasp-manipulate-loop": ("Case 2 with each vehicle's FlightLoop + estimator", 12.0),
 }
 
 

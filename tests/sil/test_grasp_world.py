@@ -80,12 +80,20 @@ def test_printed_table2_rate_is_not_flyable_by_the_real_vehicle():
     assert not s["pass"]["within_1cm_at_t_b"]
 
 
+def test_every_vehicle_through_its_flight_loop_and_estimator_grasps():
+    """grasp-loop: four FlightLoops (complementary estimator, modes) on their own SIL HALs."""
+    s = run_grasp_scenario("grasp-loop", 2.6)
+    assert s["pass"]["within_1cm_at_t_b"] and s["pass"]["contacts_within_20ms"], s
+    assert s["pass"]["ranks_full_after_grasp"]
+
+
 def test_bad_names_and_durations_are_refused():
     with pytest.raises(ScenarioError, match="unknown grasp scenario"):
         run_grasp_scenario("grasp-nope", 1.0)
     with pytest.raises(ScenarioError, match="duration"):
         run_grasp_scenario("grasp", -1.0)
-    assert set(GRASP_SCENARIOS) == {"grasp", "grasp-manipulate", "grasp-table2"}
+    assert set(GRASP_SCENARIOS) == {"grasp", "grasp-manipulate", "grasp-table2", "grasp-loop",
+                                    "grasp-manipulate-loop"}
 
 
 def test_bench_and_cli_hooks(tmp_path, capsys):
