@@ -58,6 +58,7 @@ class HorizontalKf:
         self._head = -1
         self._count = 0
         self.now_ns = 0
+        self._last_valid_ns = -1
         self.ratio = 0.0
         self.rejected = 0
         self.too_old = 0
@@ -133,18 +134,25 @@ class HorizontalKf:
             self._count = 0  # history before the alignment is meaningless now
             self.ratio = 0.0
             return 0.0
-        if self.now_ns - t_valid_ns > self.max_delay_ns:
+        if self.now_ns - t_valid_ns > self.max_delay_ns or t_valid_ns <= self._last_valid_ns:
+            # too old for the buffer, or older than a fix already fused (out of order)
             self.too_old += 1
             return math.inf
         i = self._find(t_valid_ns)
         if i < 0:
             self.too_old += 1
             return math.inf
+        # Prior at the validity time: the entry advanced by dt (state and covariance).
         dt_s = (t_valid_ns - self._t[i]) * 1e-9
         pn_m = self._pn[i] + self._vn[i] * dt_s
         pe_m = self._pe[i] + self._ve[i] * dt_s
         self.d_at_fix = self._d[i] + self._vd[i] * dt_s
-        c00, c01 = self._c00[i], self._c01[i]
+        q = self.sa2
+        c11 = self._c11[i]
+        c01 = self._c01[i] + dt_s * c11 + 0.5 * q * dt_s * dt_s
+        c00 = (self._c00[i] + 2.0 * dt_s * self._c01[i] + dt_s * dt_s * c11
+               + q * dt_s * dt_s * dt_s / 3.0)
+        c11 = c11 + q * dt_s
         S = c00 + r
         inn_n = north_m - pn_m
         inn_e = east_m - pe_m
@@ -154,6 +162,18 @@ class HorizontalKf:
             self.rejected += 1
             return ratio
         k0, k1 = c00 / S, c01 / S
+        # The entry becomes the posterior at the validity time, so that a later fix valid
+        # before the next entry starts from a prior that already holds this one.
+        self._t[i] = t_valid_ns
+        self._pn[i] = pn_m + k0 * inn_n
+        self._vn[i] += k1 * inn_n
+        self._pe[i] = pe_m + k0 * inn_e
+        self._ve[i] += k1 * inn_e
+        self._d[i] = self.d_at_fix
+        self._c00[i] = c00 - c00 * c00 / S
+        self._c01[i] = c01 - c00 * c01 / S
+        self._c11[i] = c11 - c01 * c01 / S
+        self._last_valid_ns = t_valid_ns
         # Correct the entries after the validity time (history a later fix is compared
         # with), then the present state.
         j = i
@@ -173,18 +193,30 @@ class HorizontalKf:
             self._c00[j] -= u0 * u0 / S
             self._c01[j] -= u0 * c01 / S
             self._c11[j] -= c01 * c01 / S
-        D = (self.now_ns - t_valid_ns) * 1e-9
-        if D < 0.0:
-            D = 0.0
-        kp = k0 + D * k1
-        self.pn += kp * inn_n
-        self.vn += k1 * inn_n
-        self.pe += kp * inn_e
-        self.ve += k1 * inn_e
-        u0 = c00 + D * c01
-        self.p00 -= u0 * u0 / S
-        self.p01 -= u0 * c01 / S
-        self.p11 -= c01 * c01 / S
+        if i != head:
+            D = (self.now_ns - t_valid_ns) * 1e-9
+            if D < 0.0:
+                D = 0.0
+            kp = k0 + D * k1
+            self.pn += kp * inn_n
+            self.vn += k1 * inn_n
+            self.pe += kp * inn_e
+            self.ve += k1 * inn_e
+            u0 = c00 + D * c01
+            self.p00 -= u0 * u0 / S
+            self.p01 -= u0 * c01 / S
+            self.p11 -= c01 * c01 / S
+        else:
+            # The fix is newer than the last entry (valid after the last cycle): the present
+            # state is that entry advanced to now; take the posterior and advance it.
+            D = (self.now_ns - t_valid_ns) * 1e-9
+            if D < 0.0:
+                D = 0.0
+            self.pn = self._pn[i] + self._vn[i] * D
+            self.vn = self._vn[i]
+            self.pe = self._pe[i] + self._ve[i] * D
+            self.ve = self._ve[i]
+            self.p00, self.p01, self.p11 = self._c00[i], self._c01[i], self._c11[i]
         # Guard against round-off making the covariance indefinite.
         p00, p01, p11 = self.p00, self.p01, self.p11
         if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:

@@ -76,8 +76,32 @@ def test_outlier_fix_rejected_and_too_old_fix_counted():
         f.predict(0.0, 0.0, 0.01)
         f.record(k * STEP, 0.0, 0.0)
         f.fuse_position(k * STEP, 0.0, 0.0, 0.01)
-    assert f.fuse_position(29 * STEP, 5.0, 0.0, 0.01) > 1.0
+    assert f.fuse_position(29 * STEP + 1, 5.0, 0.0, 0.01) > 1.0
     assert f.rejected == 1
     assert abs(f.pn) < 1e-3
     assert f.fuse_position(29 * STEP - 300_000_000, 0.0, 0.0, 0.01) == math.inf
     assert f.too_old == 1
+    # older than a fix already fused: out of order, not fused
+    assert f.fuse_position(28 * STEP, 0.0, 0.0, 0.01) == math.inf
+    assert f.too_old == 2
+
+
+def test_several_fixes_between_two_buffer_entries_stay_consistent():
+    """Fixes at 100 Hz on a 31 Hz filter cycle (several per buffer interval): the covariance
+    must stay positive and the fixes keep being accepted (no double counting)."""
+    rng = random.Random(6)
+    f = HorizontalKf(acc_noise=0.5)
+    f.fuse_position(0, 0.0, 0.0, 0.003)
+    cyc = 32_000_000
+    t_fix = cyc  # the alignment cleared the history before the first entry
+    for k in range(1, 400):
+        now = k * cyc
+        f.predict(rng.gauss(0.0, 0.1), 0.0, 0.032)
+        f.record(now, 0.0, 0.0)
+        while t_fix + 10_000_000 <= now - 10_000_000:
+            t_fix += 10_000_000
+            r = f.fuse_position(t_fix, rng.gauss(0.0, 0.003), 0.0, 0.003)
+            assert r <= 1.0
+            assert f.p00 > 0.0 and f.p11 > 0.0 and f.p01 * f.p01 < f.p00 * f.p11
+    assert f.rejected == 0
+    assert abs(f.pn) < 0.01
