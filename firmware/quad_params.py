@@ -1,13 +1,29 @@
 """Parameters of the quadrotor SOSM controller (aerial-grasping-quadrotors.md §5, Table 3).
 
-Vehicle-independent gains default to Table 3 exactly: alpha, gamma, k, s(t0) and t_b of the
-attitude and position loops, and the position K_d. The attitude K_d of Table 3 (10 N m s/rad)
-is not usable on a real 0.68 kg vehicle: with J = 0.007 kg m^2 it puts the rate-loop pole at
-K_d/J = 1430 rad/s, beyond the 500 Hz loop (discrete stability needs K_d dt / J < 2) and the
-18 ms motor lag, and 0.1 rad/s of rate error would already ask 1 N m, more than the rotors
-give (about 0.9 N m at hover). Its default here is K_d = 40 J (rate pole 40 rad/s, under
-the motor bandwidth 1/0.0177 = 56 rad/s); ``QSM_ATT_KD_XY = 10`` reproduces the paper's value
-(see docs in firmware/control/quad_sosm.py and the report of issue 8).
+Defaults equal to Table 3: attitude gamma = 1, alpha = 25, k = 5, s(t0) = 0, t_b = 0.5 s;
+position gamma = (0.25, 0.25, 0.8), k = 5, s(t0) = -0.0089, t_b = 1.88 s; sgn(S_q) as printed
+(no boundary layer) and the paper's u' = K_d gamma sgn(S_q) in eqs. 40-42.
+
+Defaults that differ from Table 3, because Table 3's values belong to the paper's ideal
+(continuous-time, lag-free) simulation and fail on the real vehicle of firmware/airframes/
+quad.toml (AscTec Hummingbird: 0.68 kg, J = 0.007/0.007/0.012 kg m^2, 18 ms rotor lag,
+500 Hz loop); each was measured in SIL:
+
+* attitude K_d: Table 3's 10 N m s/rad puts the rate-loop pole at K_d/J = 1430 rad/s, beyond
+  the 500 Hz loop (discrete stability needs K_d dt/J < 2) and the rotor bandwidth (56 rad/s);
+  0.1 rad/s of rate error would already ask 1 N m, more than the rotors give (~0.9 N m).
+  Default K_d = 40 J (rate pole 40 rad/s): 0.28 roll/pitch, 0.48 yaw.
+* position K_d: Table 3's 26/26/23 N s/m make the velocity loop (K_d/m = 38 rad/s) faster
+  than the attitude loop (~20 rad/s with alpha = 25): the cascade oscillates and diverges.
+  Default 4 N s/m (K_d/m = 5.9 rad/s); 5 already leaves a 0.1 rad/s wobble at t_b, 6 loses
+  a vehicle.
+* position alpha: 11 /s (Table 3) after t_b is too close to the velocity loop; default 2 /s.
+  (Before t_b the TBG gain rho(t) replaces it anyway.)
+* TBG delta: 0.05 (the paper only asks 0 < delta << 1): with 0.01 the gain peak of eq. 44
+  (~8 /s near t_b) excites the position loop; 0.05 leaves 4 % of the initial error at t_b.
+* QSM_ACC_FF = 1 (reference acceleration/jerk feed-forward with the vehicle mass) and
+  QSM_HOVER_PRE = 1 (sigma_z preloaded with m g): the paper's model-free law lags the
+  Table 2 approach by decimetres on this vehicle; 0 restores the paper's law.
 """
 
 from __future__ import annotations
