@@ -15,8 +15,8 @@ quad.toml (AscTec Hummingbird: 0.68 kg, J = 0.007/0.007/0.012 kg m^2, 18 ms roto
   Default K_d = 40 J (rate pole 40 rad/s): 0.28 roll/pitch, 0.48 yaw.
 * position K_d: Table 3's 26/26/23 N s/m make the velocity loop (K_d/m = 38 rad/s) faster
   than the attitude loop (~20 rad/s with alpha = 25): the cascade oscillates and diverges.
-  Default 4 N s/m (K_d/m = 5.9 rad/s); 5 already leaves a 0.1 rad/s wobble at t_b, 6 loses
-  a vehicle.
+  Default 4 N s/m (K_d/m = 5.9 rad/s); 5 works as well, 6 loses a vehicle in the grasp and
+  8 leaves a 1.5 rad/s attitude wobble at t_b (measured in the grasp scenario).
 * position alpha: 11 /s (Table 3) after t_b is too close to the velocity loop; default 2 /s.
   (Before t_b the TBG gain rho(t) replaces it anyway.)
 * TBG delta: 0.05 (the paper only asks 0 < delta << 1): with 0.01 the gain peak of eq. 44
