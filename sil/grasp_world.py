@@ -5,10 +5,19 @@ gripper pads, integrated *together* in one RK4 step per loop period (contact for
 evaluated at every stage, so the stiff pad/plate coupling is integrated consistently).
 Each vehicle has its own firmware instance: its ESC models (sil/actuators.EscModel: throttle ->
 1 us PWM -> commanded rotor speed), its SOSM controller (firmware/control/quad_sosm.py) and
-quad-X mixer (firmware/allocation/quad_x.py), fed with its own true state (full state feedback,
-hypothesis (b) of §2.4; the loop-with-estimator integration is FlightLoop's, see the report),
-and its onboard grasp reference (firmware/grasp/reference.py). The grasp coordinator
-(firmware/grasp/coordinator.py) runs at 100 Hz with one period of link latency each way.
+quad-X mixer (firmware/allocation/quad_x.py) and its onboard grasp reference
+(firmware/grasp/reference.py). Two firmware modes (GraspConfig.firmware):
+
+* ``"truth"`` (scenarios ``grasp``, ``grasp-manipulate``): the controller is fed the vehicle's
+  true state, the paper's hypothesis (b) of §2.4 ("full state feedback is available");
+* ``"loop"`` (``grasp-loop``, ``grasp-manipulate-loop``): each vehicle runs the whole
+  firmware/loop.FlightLoop (complementary estimator, mode machine, controller, mixer) on its
+  own SIL HAL (the sensor models of sil/sensors.py sampling that vehicle in the world, the HAL
+  device objects of sil/backend.py), after an estimator start-up, arm and take-off with
+  everything held during ``pre_s``.
+
+The grasp coordinator (firmware/grasp/coordinator.py) runs at 50 Hz with one period of link
+latency each way (ranks and singular values at 25 Hz).
 
 Geometry (Tables 1-2; NED: north = x, east = y, down = -altitude): the approach end points
 (1, 1), (1.5, 1), (1.5, 1.5), (1, 1.5) at 1 m are the corners of a 0.5 m square centred on

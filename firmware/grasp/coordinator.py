@@ -5,10 +5,10 @@ Where it runs. It needs the four fingertip positions and velocities at once, so 
 any one vehicle's flight loop. In a real system it is a companion/ground-station service that
 receives each vehicle's state over its link (MAVLink LOCAL_POSITION_NED + ATTITUDE_QUATERNION
 at >= 50 Hz) and sends back each vehicle's force feed-forward (SET_POSITION_TARGET_LOCAL_NED
-with the FORCE_SET type-mask bit: afx/afy/afz read as forces) and the grasp time. In SIL
-(sil/grasp_world.py) it is stepped by the world at ``rate_hz`` (100 Hz) with one period of
-link latency both ways; it never touches the RT loops, which keep flying on their last
-feed-forward if it stops.
+with the FORCE_SET type-mask bit: afx/afy/afz read as forces), the reference corrections
+and the grasp time. In SIL (sil/grasp_world.py) it is stepped by the world at ``rate_hz``
+(50 Hz in the scenarios) with one period of link latency both ways; it never touches the RT
+loops, which keep flying on their last feed-forward if it stops.
 
 Each period:
 

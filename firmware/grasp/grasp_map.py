@@ -1,6 +1,6 @@
 """Grasp map, virtual linkage and inverse grip map of aerial-grasping-quadrotors.md §6.
 
-These run in the grasp coordinator at a low rate (100 Hz), with numpy (12 x 12 matrices).
+These run in the grasp coordinator at a low rate (50 Hz), with numpy (12 x 12 matrices).
 
 * Grasp map, eqs. 46-47, for N point contacts with friction (``B = [I_3 0]^T``)::
 
