@@ -720,7 +720,18 @@ def summarize(w: GraspWorld, wall_s: float) -> dict:
             bool(alt_err) and summary["plate_altitude_error_max_m"] < 0.05)
     summary["pass"] = passes
     summary["passed"] = all(passes.values())
-    return summary
+    return _finite_or_none(summary)
+
+
+def _finite_or_none(v):  # type: ignore[no-untyped-def]
+    """NaN/inf -> None, recursively: the summary is strict JSON."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite_or_none(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_finite_or_none(x) for x in v]
+    return v
 
 
 GRASP_SCENARIOS: dict[str, tuple[str, float]] = {
@@ -818,21 +829,26 @@ def bench_grasp(args) -> dict:  # type: ignore[no-untyped-def]
     return best
 
 
+def _f(v: object, fmt: str = ".3f") -> str:
+    return "n/a" if v is None else format(v, fmt)
+
+
 def print_grasp_result(s: dict) -> None:
     verdict = "PASSED" if s["passed"] else "FAILED"
     print(f"{s['scenario']}: {verdict} ({s['duration_s']:g} s simulated, "
           f"{s['real_time_factor']}x real time)")
     for k, v in s["pass"].items():
         print(f"  {k:34s} {'ok' if v else 'FAIL'}")
-    d = ", ".join(f"{x * 1000:.1f}" for x in s["distance_to_contact_at_t_b_m"])
+    d = ", ".join(_f(None if x is None else x * 1000, ".1f")
+                  for x in s["distance_to_contact_at_t_b_m"])
     print(f"  distance to contact at t_b (mm)    {d}")
     print(f"  latch times (s)                    {s['latch_times_s']}")
     r, m = s["min_rank_after_grasp"], s["min_singular_after_grasp"]
     print(f"  min rank G_r/E/Q after grasp       {r['G_r']}/{r['E']}/{r['Q']}  "
-          f"(smallest singular values {m['G_r']:.3f}/{m['E']:.3f}/{m['Q']:.3f})")
-    print(f"  min squeeze (normal) force (N)     {s['min_normal_force_after_ramp_n']:.3f}")
-    print(f"  plate altitude error max/rms (m)   {s['plate_altitude_error_max_m']:.4f}/"
-          f"{s['plate_altitude_error_rms_m']:.4f}")
+          f"(smallest singular values {_f(m['G_r'])}/{_f(m['E'])}/{_f(m['Q'])})")
+    print(f"  min squeeze (normal) force (N)     {_f(s['min_normal_force_after_ramp_n'])}")
+    print(f"  plate altitude error max/rms (m)   {_f(s['plate_altitude_error_max_m'], '.4f')}/"
+          f"{_f(s['plate_altitude_error_rms_m'], '.4f')}")
 
 
 def grasp_cli(args, params: ParamTable | None, write_json) -> int:  # type: ignore[no-untyped-def]

@@ -78,6 +78,7 @@ def test_printed_table2_rate_is_not_flyable_by_the_real_vehicle():
     """Documented in firmware/grasp/plan.py: rate 4 /s asks a 67 deg tilt reversal."""
     s = run_grasp_scenario("grasp-table2", 2.5)
     assert not s["pass"]["within_1cm_at_t_b"]
+    json.dumps(s, allow_nan=False)  # strict JSON even when figures are missing
 
 
 def test_every_vehicle_through_its_flight_loop_and_estimator_grasps():
