@@ -334,6 +334,7 @@ class GraspWorld:
         self._pending_tgrasp = math.inf
         self.log = _Log()
         self._all_latched = False
+        self._pload = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.first_within: list[float] = [math.inf] * 4
         self.t_ns = 0  # loop mode: simulated clock from the start of the pre-phase
         self.loops: list = []
@@ -428,8 +429,12 @@ class GraspWorld:
     def _contact_forces(self, xs: list[list[float]], xp: list[float]) -> None:
         """Pad forces for the stage states ``xs`` (vehicles), ``xp`` (plate); fills each craft's
         ``ext`` (force NED, torque body on the vehicle) and each pad's ``force`` (on the plate)."""
+        if self.plate_held:  # nothing latched yet: no contact force anywhere
+            return
         Rp = _rot(xp[6], xp[7], xp[8], xp[9])
         wpx, wpy, wpz = xp[10], xp[11], xp[12]
+        # plate load (NED force, plate-frame torque) accumulated on the way
+        sfn = sfe = sfd = stx = sty = stz = 0.0
         for c, pad in zip(self.crafts, self.contacts, strict=True):
             ext = c.ext
             if not pad.latched:
@@ -468,26 +473,16 @@ class GraspWorld:
             ext[3] = ry * bz - rz * by
             ext[4] = rz * bx - rx * bz
             ext[5] = rx * by - ry * bx
-        self._Rp = Rp
-
-    def _plate_load(self, xp: list[float]) -> tuple[float, ...]:
-        fn = fe = fd = tx = ty = tz = 0.0
-        R = self._Rp
-        for pad in self.contacts:
-            if not pad.latched:
-                continue
-            f = pad.force
-            fn += f[0]
-            fe += f[1]
-            fd += f[2]
-            bx = R[0] * f[0] + R[3] * f[1] + R[6] * f[2]
-            by = R[1] * f[0] + R[4] * f[1] + R[7] * f[2]
-            bz = R[2] * f[0] + R[5] * f[1] + R[8] * f[2]
-            rx, ry, rz = pad.r_body
-            tx += ry * bz - rz * by
-            ty += rz * bx - rx * bz
-            tz += rx * by - ry * bx
-        return fn, fe, fd, tx, ty, tz
+            sfn += fx
+            sfe += fy
+            sfd += fz
+            gx = Rp[0] * fx + Rp[3] * fy + Rp[6] * fz
+            gy = Rp[1] * fx + Rp[4] * fy + Rp[7] * fz
+            gz = Rp[2] * fx + Rp[5] * fy + Rp[8] * fz
+            stx += cy * gz - cz * gy
+            sty += cz * gx - cx * gz
+            stz += cx * gy - cy * gx
+        self._pload = (sfn, sfe, sfd, stx, sty, stz)
 
     def _derivs(self, xs: list[list[float]], xp: list[float]) -> tuple[list, tuple | None]:
         self._contact_forces(xs, xp)
@@ -496,7 +491,7 @@ class GraspWorld:
             w, e = c.wc, c.ext
             out.append(quad_deriv(c.P, xs[c.index], w[0], w[1], w[2], w[3],
                                   e[0], e[1], e[2], e[3], e[4], e[5]))
-        dp = None if self.plate_held else plate_deriv(self.plate, xp, *self._plate_load(xp))
+        dp = None if self.plate_held else plate_deriv(self.plate, xp, *self._pload)
         return out, dp
 
     def _physics(self, h: float) -> None:
