@@ -35,7 +35,11 @@ class QuadSosmController:
         self.configure(params)
 
     def configure(self, params: ParamTable) -> None:
-        """(Re)build both loops from the parameters; the next update is a new t0."""
+        """(Re)build both loops from the parameters. In flight (a parameter set over the link)
+        the sliding-mode state carries over: t0, S(t0), sigma and the TBG clock are kept, only
+        the gains change; :meth:`reset` starts a new t0."""
+        old_att = getattr(self, "att", None)
+        old_pos = getattr(self, "pos", None)
         g = params.get
         kxy, kz = float(g("QSM_ATT_KD_XY")), float(g("QSM_ATT_KD_Z"))
         a_att = float(g("QSM_ATT_ALPHA"))
@@ -75,6 +79,13 @@ class QuadSosmController:
             ff_mass_kg=self.vehicle.mass.mass_kg if int(g("QSM_ACC_FF")) == 1 else 0.0,
         )
         self.pos.force_ff = self.force_ff
+        for new, old in ((self.att, old_att), (self.pos, old_pos)):
+            if old is not None and old.started:
+                new.started, new.t0 = True, old.t0
+                new.s0[:] = old.s0
+                new.sigma[:] = old.sigma
+                for tb in new.tbg:
+                    tb.start(old.t0)
 
     def reset(self) -> None:
         self.att.reset()

@@ -106,3 +106,24 @@ def test_sliding_mode_rejects_a_constant_force():
     hist = _point_mass(c, (0.0, 0.0, 0.0), 6.0, force=(0.5, -0.3, 0.8))
     assert max(abs(v) for v in hist[-1][1]) < 2e-3
     assert max(max(abs(s) for s in sq) for t, _, sq in hist if t > 3.0) < 0.01
+
+
+def test_a_parameter_change_in_flight_keeps_the_sliding_state():
+    from firmware.airframe import load_vehicle
+    from firmware.control.quad_sosm import make_controller
+    from firmware.param_defs import default_table
+    from firmware.state import ControlOutput, EstimatorState, Setpoint
+
+    p = default_table()
+    c = make_controller(load_vehicle("quad"), p)
+    est, sp, out = EstimatorState(), Setpoint(), ControlOutput()
+    est.pos_n_m = 0.05
+    for k in range(100):
+        c.update(est, sp, 0.002 * k, 0.002, out)
+    sigma, t0 = list(c.pos.sigma), c.pos.t0
+    p.set("QSM_POS_KD_XY", 5.0)
+    c.configure(p)
+    assert c.pos.k_d[0] == 5.0
+    assert c.pos.sigma == sigma and c.pos.t0 == t0 and c.pos.started
+    c.reset()
+    assert not c.pos.started
