@@ -7,10 +7,12 @@ Approach (Tables 2 and 4, x and y): ``x_1d = rho + 1/2`` etc. with ``rho = 0.5 t
 As printed, that reference is not admissible for a real 0.5-1 kg quadrotor (hypothesis (e) of
 §2.4 asks for admissible trajectories): at t = 0.85-1.0 s the diagonal deceleration (8.7 m/s^2)
 with the end of the climb (-6.2 m/s^2) asks a 67 deg tilt reversed from 28 deg within 0.2 s
-and 9 rad/s of yaw rate from eq. 42; the Hummingbird loses attitude control there (measured,
-scenario ``grasp-table2``). :class:`ApproachPlan` keeps the printed shape, offsets and centre
-time ``3.4/4 = 0.85 s`` and takes the rate as a parameter (default 3 /s: 3.5 m/s^2 per axis,
-38 deg tilt; at t_b = 1.88 s it is 2 mm from its end point, the printed one 0.3 mm).
+and 9 rad/s of yaw rate from eq. 42. Without a tilt limit the Hummingbird loses attitude
+control there; with QSM_TILT_MAX = 1 rad it survives but is still 7-11 cm from its contact
+point at t_b and latches at 2.51 s (measured, scenario ``grasp-table2``).
+:class:`ApproachPlan` keeps the printed shape, offsets and centre time ``3.4/4 = 0.85 s``
+and takes the rate as a parameter (default 3 /s: 3.5 m/s^2 per axis, 38 deg tilt; at
+t_b = 1.88 s it is 2 mm from its end point, the printed one 0.3 mm).
 
 Case 2 (Tables 4-5, z): see :class:`LiftPlan`.
 """
