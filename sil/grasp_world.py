@@ -414,7 +414,7 @@ class GraspWorld:
                 tv[3] += abs(o.tau_z_nm - last[3])
             last[0], last[1], last[2], last[3] = o.thrust_n, o.tau_x_nm, o.tau_y_nm, o.tau_z_nm
         if self.n_tick % self._log_div == 0:
-            self._contact_forces([c.x for c in self.crafts], self.xp)
+            # pad forces of the last RK stage of the previous step (the state at t)
             self.log.record(self)
         self._physics(dt)
         self.n_tick += 1
@@ -599,7 +599,7 @@ class GraspWorld:
                 tv[3] += abs(o.tau_z_nm - last[3])
             last[0], last[1], last[2], last[3] = o.thrust_n, o.tau_x_nm, o.tau_y_nm, o.tau_z_nm
         if self.n_tick % self._log_div == 0:
-            self._contact_forces([c.x for c in self.crafts], self.xp)
+            # pad forces of the last RK stage of the previous step (the state at t)
             self.log.record(self)
         self._physics(dt)
         self.t = (self.n_tick + 1) * dt

@@ -188,7 +188,11 @@ class GraspCoordinator:
             return
         F = self.planned_squeeze(t)
         f_sq = (F * self.n_in).reshape(-1)
-        self.t_sq = np.linalg.lstsq(E, f_sq, rcond=None)[0]
+        # E has full column rank here (rank(E) = 6 is monitored): E^+ = (E^T E)^-1 E^T
+        try:
+            self.t_sq = np.linalg.solve(E.T @ E, E.T @ f_sq)
+        except np.linalg.LinAlgError:
+            self.t_sq = np.linalg.lstsq(E, f_sq, rcond=None)[0]
         eta_d = self.eta0 + self.t_sq / self.k_eta
         dx_r = np.concatenate((R_o.T @ (self.p_o - obj_target_ned), rotvec(R_o)))
         dx = np.concatenate((self.K_r @ dx_r, self.k_eta * (linkage_lengths(tips) - eta_d)))
