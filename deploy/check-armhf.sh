@@ -26,11 +26,18 @@ CACHE=${MCR_ARMHF_CACHE:-/var/cache/mcr-armhf}
 SUITE=bookworm
 ROOT="$CACHE/$SUITE-armhf"
 # Compiled dependencies come from Debian (docs/deploy.md); systemd for `mcr install`;
-# pytest and hypothesis for the check itself.
+# pytest, hypothesis and sympy (tools/derive_backstepping.py) for the check's tests. Tests of
+# other dev extras (matplotlib, protobuf, MAVProxy) skip themselves without them.
 DEBS=(python3 python3-venv python3-pip ca-certificates systemd
       python3-numpy python3-can python3-periphery python3-lxml python3-lz4 python3-zstandard
-      python3-pytest python3-hypothesis)
-PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -q -p no:cacheprovider"}
+      python3-pytest python3-hypothesis python3-sympy python3-matplotlib)
+# Left out under emulation, and said so in the output: tests of wall-clock real-time behaviour
+# (deadlines, 0.2 s stall detection, SIGSTOP/SIGKILL timing, real-time SIL with a ground
+# station). qemu runs the code 5-10x slower than this host, so they measure the emulator.
+RT_TESTS=(tests/firmware/rt/test_rt_companion_stall.py tests/firmware/rt/test_rt_realtime_sil.py
+          tests/firmware/rt/test_rt_safe_outputs.py
+          tests/firmware/companion/mavlink/test_mavlink_realtime_sil.py)
+PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -q -p no:cacheprovider --continue-on-collection-errors $(printf -- '--ignore=%s ' "${RT_TESTS[@]}")"}
 REBUILD=0 RUN_TESTS=1 RUN_FLIGHT=1
 
 while [ $# -gt 0 ]; do
@@ -138,6 +145,10 @@ mkdir -p "$ROOT/opt/mcr-check"
 cp "$WHEEL" "$ROOT/opt/mcr-check/"
 # The tests run against the installed wheel, from a directory without the source packages.
 cp -r "$SRC/tests" "$ROOT/opt/mcr-check/tests"
+# test helpers and the repository files some tests read (not part of the wheel)
+for d in tools systemd; do
+    if [ -d "$SRC/$d" ]; then cp -r "$SRC/$d" "$ROOT/opt/mcr-check/$d"; fi
+done
 cp "$SRC/pyproject.toml" "$ROOT/opt/mcr-check/pyproject.toml"
 # the board file a user would give `mcr install` (the example shipped in the source tree)
 cp "$SRC/hal/boards/overo-summit.toml" "$ROOT/opt/mcr-check/board.toml"
@@ -170,6 +181,8 @@ local status=0
 # ---- unit tests ----------------------------------------------------------------------------
 if [ "$RUN_TESTS" = 1 ]; then
     stamp; say "pytest $PYTEST_ARGS (armv7l, under qemu)"
+    [ -z "${MCR_ARMHF_PYTEST_ARGS:-}" ] \
+        && say "(--ignore'd: wall-clock real-time tests, which under qemu measure the emulator)"
     # shellcheck disable=SC2086
     if in_root /bin/sh -c "cd /opt/mcr-check && exec /opt/mcr/venv/bin/python -m pytest $PYTEST_ARGS"; then
         stamp; say "tests passed"
