@@ -253,8 +253,12 @@ def parse_board(data: dict[str, Any], source: str = "<memory>") -> BoardFile:
     chips = [named("pwm_chip", i, t, _PWM_CHIP_KEYS) for i, t in enumerate(arr("pwm_chip"))]
     chip_by_name = {c["name"]: c for c in chips}
     for c in chips:
-        p = round(c["oscillator_hz"] / (4096.0 * c["rate_hz"])) - 1
-        if not 3 <= p <= 255:
+        # PCA9685 7.3.5 PRE_SCALE (as hal.drivers.nxp.pca9685.prescale_for, within 5 %)
+        osc, rate = c["oscillator_hz"], c["rate_hz"]
+        p = round(osc / (4096.0 * rate)) - 1
+        if osc / (4096.0 * (p + 1)) > rate * 1.005:
+            p += 1
+        if not 3 <= p <= 255 or abs(osc / (4096.0 * (p + 1)) - rate) > 0.05 * rate:
             raise BoardFileError(f"{c['_where']}: rate_hz {c['rate_hz']} not reachable (PRE_SCALE)")
     can = None
     if "can" in data:

@@ -9,8 +9,16 @@ import pytest
 from hal.boards import BoardFileError, load_board, parse_board
 
 
-def _example() -> dict:
-    return tomllib.loads(resources.files("hal.boards").joinpath("overo-summit.toml").read_text())
+def _example(name: str = "overo-summit-pca9685") -> dict:
+    return tomllib.loads(resources.files("hal.boards").joinpath(f"{name}.toml").read_text())
+
+
+@pytest.mark.parametrize("name", ["overo-summit", "overo-summit-pca9685", "overo-summit-can"])
+def test_shipped_boards_load(name):
+    b = load_board(name)
+    assert b.imus[0]["rotation_deg"] == (180.0, 0.0, 0.0)
+    assert sorted(e["index"] for e in b.escs) == [0, 1]
+    assert sorted(s["index"] for s in b.servos) == [0, 1]
 
 
 def test_shipped_overo_summit_matches_the_vehicle():
@@ -25,8 +33,8 @@ def test_shipped_overo_summit_matches_the_vehicle():
     assert b.loop_rate_hz == 500
 
 
-def _bad(mutate, match):
-    data = _example()
+def _bad(mutate, match, name="overo-summit-pca9685"):
+    data = _example(name)
     mutate(data)
     with pytest.raises(BoardFileError) as ei:
         parse_board(data, "b.toml")
@@ -45,12 +53,13 @@ def test_errors_name_the_key():
     _bad(lambda d: d.update(servos=[]), "unknown table [servos]")
     _bad(lambda d: d["servo"][1].update(channel=0), "already used by 'roll_pair'")
     _bad(lambda d: d["servo"][1].update(index=0), "index 0 already used by 'roll_pair'")
-    _bad(lambda d: d["servo"][0].update(rate_hz=333.0), "differs from pwm_chip 'pca0'")
+    _bad(lambda d: d["servo"][0].update(rate_hz=50.0), "differs from pwm_chip 'pca0'")
     _bad(lambda d: d["servo"][0].update(pwm_chip="pca9"), "pwm_chip 'pca9' is not a [[pwm_chip]]")
     _bad(lambda d: d["servo"][0].update(trim_us=450.0), "neutral_us + trim_us outside")
     _bad(lambda d: d["esc"][0].update(rate_hz=600.0), "rate_hz 600 outside 50..490 for pwm")
     _bad(lambda d: d["esc"][0].update(driver="dronecan", esc_index=0), "needs a [can] table")
     _bad(lambda d: d["esc"][0].pop("chip"), "key 'chip' (pwmchip number) is missing")
+    _bad(lambda d: d["esc"][1].update(chip=0), "output ('sysfs', 0, 0) already used by 'upper'")
     _bad(lambda d: d.pop("imu"), "no [[imu]]")
     _bad(lambda d: d["imu"][0].update(name="baro0"), "name 'baro0' used twice")
     _bad(lambda d: d["pwm_chip"][0].update(rate_hz=2000.0), "'rate_hz' = 2000.0 outside")

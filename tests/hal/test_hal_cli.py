@@ -96,13 +96,13 @@ def test_probe_lists_devices_that_do_not_answer(tmp_path, capsys):
 
 
 def test_probe_of_the_emulated_overo_board_is_all_ok(capsys):
-    assert main(["hal", "probe", "--board", "overo-summit", "--emulate"]) == 0
+    assert main(["hal", "probe", "--board", "overo-summit-pca9685", "--emulate"]) == 0
     out = capsys.readouterr().out
     for name, ident in (
         ("imu0 ", "WHO_AM_I=0x71"),
         ("imu0.mag", "WIA=0x48"),
         ("baro0", "PROM CRC-4 ok"),
-        ("pca0", "PRE_SCALE=121"),
+        ("pca0", "PRE_SCALE=18"),
     ):
         line = next(ln for ln in out.splitlines() if ln.startswith(name))
         assert ident in line and " yes " in line and " OK" in line

@@ -16,9 +16,9 @@ from sil.emulated.sysfs_pwm import FakeSysfsPwm
 from tests.hal.hal_rig import Clock, Truth
 
 
-def _board():
-    data = tomllib.loads(resources.files("hal.boards").joinpath("overo-summit.toml").read_text())
-    return parse_board(data, "overo-summit.toml")
+def _board(name="overo-summit-pca9685"):
+    text = resources.files("hal.boards").joinpath(f"{name}.toml").read_text()
+    return parse_board(tomllib.loads(text), f"{name}.toml")
 
 
 def _truth_sources(truth):
@@ -87,7 +87,7 @@ def test_outputs_start_safe_and_follow_commands(emulated):
     hal.escs.write([0.5, 0.25], True)
     hal.servos.write([0.1, -0.1])
     assert fake.duty_ns(0, 0) == 1_500_000 and fake.duty_ns(1, 0) == 1_250_000
-    assert pca.pulse_us(0) == pytest.approx(1563.66, abs=5.0)
+    assert pca.pulse_us(0) == pytest.approx(1563.66, abs=1.0)  # 0.73 us steps at 333 Hz
     hal.safe_outputs()
     assert fake.duty_ns(0, 0) == 1_000_000 and fake.duty_ns(1, 0) == 1_000_000
     assert pca.pulse_us(1) == pytest.approx(1500.0, abs=5.0)
@@ -138,7 +138,7 @@ def test_dead_baro_keeps_the_hal_with_baro_failed(tmp_path):
     hal.extra["board"].close()
 
 
-def test_dronecan_board_on_the_virtual_bus():
+def test_dronecan_board_on_the_virtual_bus(tmp_path):
     import can
 
     from hal.boards import load_board
@@ -146,7 +146,15 @@ def test_dronecan_board_on_the_virtual_bus():
 
     clk = Clock()
     board = load_board("overo-summit-can")
-    op = EmulatedOpener(board, clk, _truth_sources(Truth()), can_channel="mcr-can-board-test")
+    fake = FakeSysfsPwm(str(tmp_path), {2: 1, 3: 1})  # the servos stay on timer PWM
+    op = EmulatedOpener(
+        board,
+        clk,
+        _truth_sources(Truth()),
+        can_channel="mcr-can-board-test",
+        sysfs_root=str(tmp_path),
+        pwm_syscalls=fake,
+    )
     esc_bus = can.Bus(interface="virtual", channel="mcr-can-board-test")
     try:
         hal = create_backend(board, clock=clk, opener=op, wait=lambda s: clk.advance_s(s))
@@ -166,3 +174,21 @@ def test_dronecan_board_on_the_virtual_bus():
         hal.extra["board"].close()
     finally:
         esc_bus.shutdown()
+
+
+def test_timer_pwm_board_servos_and_escs(tmp_path):
+    clk = Clock()
+    board = _board("overo-summit")
+    fake = FakeSysfsPwm(str(tmp_path), {0: 1, 1: 1, 2: 1, 3: 1})
+    op = EmulatedOpener(
+        board, clk, _truth_sources(Truth()), sysfs_root=str(tmp_path), pwm_syscalls=fake
+    )
+    hal = create_backend(board, clock=clk, opener=op, wait=lambda s: clk.advance_s(s))
+    assert fake.state[(2, 0)]["period"] == 20_000_000  # 50 Hz servo frames
+    assert fake.duty_ns(2, 0) == 1_500_000 and fake.duty_ns(0, 0) == 1_000_000
+    clk.advance_s(0.05)
+    hal.servos.write([0.1, -0.2])
+    assert fake.duty_ns(2, 0) == round((1500 + 63.66) * 1000)
+    assert fake.duty_ns(3, 0) == round((1500 - 127.32) * 1000)
+    assert fake.violations == []
+    hal.extra["board"].close()

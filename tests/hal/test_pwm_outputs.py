@@ -95,6 +95,7 @@ def test_esc_pwm_oneshot_arming_and_stop():
 def test_pca9685_prescale_pulses_and_one_block_write():
     assert prescale_for(50.0) == 121  # round(25e6 / (4096 * 50)) - 1, datasheet 7.3.5
     assert prescale_for(200.0) == 30  # 0x1E, the reset value (200 Hz)
+    assert prescale_for(333.0) == 18  # 321.5 Hz: never faster than the servo's rating
     with pytest.raises(HalError):
         prescale_for(2000.0)
     fake = FakeI2c("/dev/i2c-3")

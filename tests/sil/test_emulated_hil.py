@@ -72,9 +72,9 @@ def test_outputs_reach_the_sil_actuators_through_the_chips():
         be.hal.escs.write([0.5, 0.5], True)  # inside the 2 s arming window: stop pulse
         be.step()
         assert be.esc_models[0].w_cmd == 0.0
-        lsb = 20000.0 / 4096 / 636.6  # one PCA9685 count at 50 Hz, in rad
-        assert abs(be.servo_models[0].target - 0.1) < 1.5 * lsb
-        assert abs(be.servo_models[1].target + 0.05) < 1.5 * lsb
+        # the SIL servo model rounds to 1 us pulses itself: 1 us = 1.6 mrad
+        assert abs(be.servo_models[0].target - 0.1) < 1.6e-3
+        assert abs(be.servo_models[1].target + 0.05) < 1.6e-3
         for _ in range(1100):  # past the arming window
             be.step()
         be.hal.escs.write([0.5, 0.25], True)
@@ -83,5 +83,22 @@ def test_outputs_reach_the_sil_actuators_through_the_chips():
         assert abs(be.esc_models[0].w_cmd - 0.5 * w) < 1e-6 * w
         assert abs(be.esc_models[1].w_cmd - 0.25 * w) < 1e-6 * w
         assert be.sysfs is not None and be.sysfs.violations == []
+    finally:
+        be.close()
+
+
+def test_pca9685_servo_board_in_the_loop():
+    from firmware.airframe import load_vehicle
+    from sil.backend import SilOptions
+
+    be = EmulatedSilBackend(
+        load_vehicle("mcr"), SilOptions(seed=1), "overo-summit-pca9685", outputs=True
+    )
+    try:
+        be.hal.servos.write([0.1, -0.05])
+        be.step()
+        lsb = 1e6 / 333.0 / 4096 / 636.6  # one PCA9685 count at 333 Hz, in rad
+        assert abs(be.servo_models[0].target - 0.1) < 1.6e-3 + lsb
+        assert abs(be.servo_models[1].target + 0.05) < 1.6e-3 + lsb
     finally:
         be.close()

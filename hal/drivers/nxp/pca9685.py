@@ -32,8 +32,14 @@ OSC_HZ = 25_000_000.0
 
 
 def prescale_for(rate_hz: float, osc_hz: float = OSC_HZ) -> int:
+    """PRE_SCALE of 7.3.5, ``round(osc / (4096 rate)) - 1``, one step slower when rounding
+    would make the frame rate more than 0.5 % faster than asked (333 Hz would become
+    339 Hz; a servo rated for 333 Hz gets 321.5 Hz instead)."""
     p = int(round(osc_hz / (4096.0 * rate_hz))) - 1
-    if not 3 <= p <= 255:
+    if osc_hz / (4096.0 * (p + 1)) > rate_hz * 1.005:
+        p += 1
+    actual = osc_hz / (4096.0 * (p + 1))
+    if not 3 <= p <= 255 or abs(actual - rate_hz) > 0.05 * rate_hz:
         raise HalError(f"PCA9685 rate {rate_hz} Hz gives PRE_SCALE {p}, outside 3..255")
     return p
 
