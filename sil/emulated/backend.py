@@ -258,9 +258,9 @@ def run_emulated_scenario(
 ) -> dict[str, Any]:
     """A lockstep SIL flight of scenario ``name`` through the emulated board's drivers.
 
-    If ``sil.runner.Flight`` takes a ``backend_factory`` it is used; until then the runner's
-    ``SilBackend`` name is swapped for the duration of the construction (single-threaded,
-    restored in ``finally``).
+    If ``sil.runner.Flight`` takes a ``backend_factory`` it is used; until then the name the
+    runner builds its backend with (``SilBackend`` or ``create_backend``) is swapped for the
+    duration of the construction.
     ``faults`` are applied at their times after release; the summary gets each device's
     health and counters at the end.
     """
@@ -271,7 +271,6 @@ def run_emulated_scenario(
     duration = scenario.default_duration_s if duration_s is None else duration_s
     if not duration >= 0.0:
         raise ScenarioError(f"duration must be >= 0 s, got {duration}")
-    original = runner.SilBackend
 
     def factory(vehicle: Vehicle, opts: SilOptions) -> EmulatedSilBackend:
         return EmulatedSilBackend(vehicle, opts, board, outputs)
@@ -279,11 +278,17 @@ def run_emulated_scenario(
     if "backend_factory" in inspect.signature(runner.Flight).parameters:
         flight = runner.Flight(scenario, seed=seed, backend_factory=factory)  # type: ignore[call-arg]
     else:
-        runner.SilBackend = factory  # type: ignore[misc, assignment]
+        # the runner builds its backend by one of these names: swap them for the
+        # construction only (single-threaded, restored in ``finally``)
+        names = [n for n in ("SilBackend", "create_backend") if hasattr(runner, n)]
+        saved = {n: getattr(runner, n) for n in names}
+        for n in names:
+            setattr(runner, n, factory)
         try:
             flight = runner.Flight(scenario, seed=seed)
         finally:
-            runner.SilBackend = original  # type: ignore[misc]
+            for n, v in saved.items():
+                setattr(runner, n, v)
     be = flight.backend
     assert isinstance(be, EmulatedSilBackend)
     for ev in faults:
