@@ -62,6 +62,14 @@ class BusOpener:
 
         return SPI(path, mode, speed_hz)
 
+    def close(self) -> None:
+        for dev in self._i2c.values():
+            try:
+                dev.close()
+            except OSError:
+                pass
+        self._i2c.clear()
+
     def can_bus(self, interface: str, channel: str, bitrate: int) -> Any:
         import can
 
@@ -481,6 +489,7 @@ class LinuxBoard:
             except (OSError, BusError):
                 pass
         self._closers.clear()
+        self.opener.close()
 
 
 def open_board(
