@@ -45,6 +45,23 @@ class Setpoint:
         "acc_n_m_s2", "acc_e_m_s2", "acc_d_m_s2", "jerk_n", "jerk_e", "jerk_d",
         "snap_n", "snap_e", "snap_d", "yaw_rad", "yaw_rate_rad_s",
     )
+    pos_n_m: float
+    pos_e_m: float
+    pos_d_m: float
+    vel_n_m_s: float
+    vel_e_m_s: float
+    vel_d_m_s: float
+    acc_n_m_s2: float
+    acc_e_m_s2: float
+    acc_d_m_s2: float
+    jerk_n: float  # m/s^3
+    jerk_e: float
+    jerk_d: float
+    snap_n: float  # m/s^4
+    snap_e: float
+    snap_d: float
+    yaw_rad: float
+    yaw_rate_rad_s: float
 
     def __init__(self) -> None:
         for name in self.__slots__:

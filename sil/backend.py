@@ -264,6 +264,10 @@ class SilBackend:
                 self.position.fresh = fix
 
 
-def create_backend(vehicle: Vehicle, options: SilOptions | None = None) -> SilBackend:
-    """Registry factory (hal.registry BACKENDS['sil'])."""
+def create_backend(vehicle: Vehicle, options: SilOptions | None = None):  # type: ignore[no-untyped-def]
+    """Registry factory (hal.registry BACKENDS['sil']): the simulator of the vehicle's airframe."""
+    if vehicle.airframe == "quad_x":
+        from sil.quad_backend import QuadSilBackend
+
+        return QuadSilBackend(vehicle, options)
     return SilBackend(vehicle, options)

@@ -24,7 +24,7 @@ from firmware.loop import FlightLoop
 from firmware.param_defs import default_table
 from firmware.params import ParamTable
 from hal.frames import euler_from_quat, quat_from_euler
-from sil.backend import SilBackend, SilOptions
+from sil.backend import SilOptions, create_backend
 from sil.scenarios import Scenario, get_scenario
 from sil.sensors import BaroSpec, ImuSpec, MagSpec, PositionSpec
 
@@ -71,6 +71,7 @@ class Flight:
         ring_capacity: int = 4096,
         services: Sequence[Any] = (),
         pump_every: int = 10,
+        backend_factory: Callable[[Vehicle, SilOptions], Any] | None = None,
     ) -> None:
         self.scenario = scenario
         self.seed = seed
@@ -88,7 +89,9 @@ class Flight:
             position=PositionSpec(noise=noise),
             ground=scenario.ground,
         )
-        self.backend = SilBackend(self.vehicle, opts)
+        # the SIL HAL backend: the model behind simulated devices by default, or another
+        # (e.g. sil.emulated: register-level chip emulators under the real drivers)
+        self.backend = (backend_factory or create_backend)(self.vehicle, opts)
         self.out_buf = bytearray(ring_bytes(ring_capacity))
         self.in_buf = bytearray(ring_bytes(256))
         self.out_ring = RingWriter(self.out_buf, ring_capacity)

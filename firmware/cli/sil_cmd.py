@@ -62,9 +62,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _list() -> int:
     from sil.scenarios import SCENARIOS
 
-    for name, sc in sorted(SCENARIOS.items()):
-        print(f"{name:24s} {sc.description} (default {sc.default_duration_s:g} s)")
+    rows = [(name, sc.description, sc.default_duration_s) for name, sc in SCENARIOS.items()]
+    for name, (desc, dur) in _grasp_scenarios().items():
+        rows.append((name, desc, dur))
+    for name, desc, dur in sorted(rows):
+        print(f"{name:24s} {desc} (default {dur:g} s)")
     return 0
+
+
+def _grasp_scenarios() -> dict[str, tuple[str, float]]:
+    """The multi-vehicle grasp scenarios (aerial-grasping-quadrotors.md sec. 7)."""
+    from sil.grasp_world import GRASP_SCENARIOS
+
+    return GRASP_SCENARIOS
 
 
 def _params(overrides: list[tuple[str, str]]):  # type: ignore[no-untyped-def]
@@ -153,8 +163,12 @@ def run(args: argparse.Namespace) -> int:
     from sil.runner import run_scenario
     from sil.scenarios import SCENARIOS
 
+    if args.scenario in _grasp_scenarios():
+        from sil.grasp_world import grasp_cli
+
+        return int(grasp_cli(args, _params(args.param), write_json_atomic))
     if args.scenario not in SCENARIOS:
-        known = ", ".join(sorted(SCENARIOS))
+        known = ", ".join(sorted(set(SCENARIOS) | set(_grasp_scenarios())))
         raise ScenarioError(f"unknown scenario {args.scenario!r} (known: {known})")
     if args.physics_hz < 500:
         raise ScenarioError(f"--physics-hz must be >= 500, got {args.physics_hz}")

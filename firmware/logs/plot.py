@@ -58,7 +58,21 @@ def _floats(t: Topic, name: str) -> list[float]:
 
 
 def plot_log(path: str, out_dir: str | Path) -> list[Path]:
-    """Write the PNGs of the log at ``path`` into ``out_dir``; returns their paths."""
+    """Write the PNGs of the log at ``path`` into ``out_dir``; returns their paths.
+
+    A grasp flight's recording (``FILE.recording.json`` written by ``mcr sil --scenario
+    grasp... --summary FILE``) goes to the grasp figures (Figs. 2-7 of the grasping paper).
+    """
+    if str(path).endswith(".recording.json"):
+        from firmware.logs import grasp_plots
+
+        out = Path(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise LogFileError(f"cannot create {out}: {exc.strerror or exc}") from None
+        _pyplot()
+        return list(grasp_plots.plot_grasp(path, out))
     log = read_log(path)
     tele = log.topics.get(TELEMETRY)
     if tele is None or len(tele) == 0:
