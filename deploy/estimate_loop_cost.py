@@ -66,8 +66,9 @@ def build_plugin(cache: Path) -> Path:
     out = cache / "qemu_insn_window.so"
     if not out.exists() or out.stat().st_mtime < PLUGIN_SRC.stat().st_mtime:
         cache.mkdir(parents=True, exist_ok=True)
-        subprocess.run([gcc, "-shared", "-fPIC", "-O2", "-o", str(out), str(PLUGIN_SRC)],
-                       check=True)
+        subprocess.run(
+            [gcc, "-shared", "-fPIC", "-O2", "-o", str(out), str(PLUGIN_SRC)], check=True
+        )
     return out
 
 
@@ -79,12 +80,16 @@ def parse_windows(log: Path) -> list[int]:
     raise EstimateError(f"the qemu plugin printed no counts (log {log})")
 
 
-def run_counted(cmd: list[str], env: dict[str, str], ticks: int, empty: int, log: Path,
-                extra: list[str]) -> tuple[list[int], dict]:
+def run_counted(
+    cmd: list[str], env: dict[str, str], ticks: int, empty: int, log: Path, extra: list[str]
+) -> tuple[list[int], dict]:
     """Run the workload under qemu with the plugin; per-tick counts net of the marks' cost."""
     proc = subprocess.run(
         [*cmd, str(WORKLOAD), "--ticks", str(ticks), "--empty", str(empty), *extra],
-        env=env, capture_output=True, text=True)
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     if proc.returncode != 0:
         raise EstimateError(f"{' '.join(cmd[:1])} workload failed: {proc.stderr.strip()[-400:]}")
     info = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -117,9 +122,12 @@ def host_mhz() -> float | None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", type=Path,
-                    default=Path(os.environ.get("MCR_ARMHF_CACHE", "/var/cache/mcr-armhf"))
-                    / "bookworm-armhf", help="armhf root made by deploy/check-armhf.sh")
+    ap.add_argument(
+        "--root",
+        type=Path,
+        default=Path(os.environ.get("MCR_ARMHF_CACHE", "/var/cache/mcr-armhf")) / "bookworm-armhf",
+        help="armhf root made by deploy/check-armhf.sh",
+    )
     ap.add_argument("--ticks", type=int, default=1000, help="measured ticks (default 1000)")
     ap.add_argument("--warmup-s", type=float, default=1.0, help="flight time before (s)")
     ap.add_argument("--rate-hz", type=float, default=500.0)
@@ -147,8 +155,10 @@ def estimate(args: argparse.Namespace) -> dict:
     qemu_arm = shutil.which("qemu-arm")
     qemu_x86 = shutil.which("qemu-x86_64")
     if qemu_arm is None or qemu_x86 is None:
-        raise EstimateError("qemu-arm / qemu-x86_64 with plugin support missing "
-                            "(apt-get install --no-install-recommends qemu-user)")
+        raise EstimateError(
+            "qemu-arm / qemu-x86_64 with plugin support missing "
+            "(apt-get install --no-install-recommends qemu-user)"
+        )
     cache = Path(os.environ.get("MCR_ARMHF_CACHE", "/var/cache/mcr-armhf"))
     plugin = build_plugin(cache)
     ticks, empty = args.ticks, 200
@@ -158,43 +168,101 @@ def estimate(args: argparse.Namespace) -> dict:
 
     # Debian's alternatives (libblas.so.3 for numpy) are absolute symlinks, which the kernel
     # resolves on the host, not in the root: give the guest loader their real directories.
-    alt_dirs = sorted({
-        str(root / os.path.dirname(os.readlink(a)).lstrip("/"))
-        for a in (root / "etc/alternatives").iterdir()
-        if a.is_symlink() and ".so" in a.name
-    })
+    alt_dirs = sorted(
+        {
+            str(root / os.path.dirname(os.readlink(a)).lstrip("/"))
+            for a in (root / "etc/alternatives").iterdir()
+            if a.is_symlink() and ".so" in a.name
+        }
+    )
     with tempfile.TemporaryDirectory() as tmp:
         arm_log = Path(tmp) / "arm.log"
         arm, arm_info = run_counted(
-            [qemu_arm, "-L", str(root), "-E", "LD_LIBRARY_PATH=" + ":".join(alt_dirs), "-plugin", str(plugin), "-d", "plugin", "-D", str(arm_log),
-             str(py_arm)],
-            base_env | {"PYTHONPATH": str(venv_site)}, ticks, empty, arm_log, wl)
+            [
+                qemu_arm,
+                "-L",
+                str(root),
+                "-E",
+                "LD_LIBRARY_PATH=" + ":".join(alt_dirs),
+                "-plugin",
+                str(plugin),
+                "-d",
+                "plugin",
+                "-D",
+                str(arm_log),
+                str(py_arm),
+            ],
+            base_env | {"PYTHONPATH": str(venv_site)},
+            ticks,
+            empty,
+            arm_log,
+            wl,
+        )
         # host interpreter: the one running this script, with the source tree and its packages
         host_path = os.pathsep.join([str(SRC), *site.getsitepackages()])
         real_py = os.path.realpath(sys.executable)
         x86_log = Path(tmp) / "x86.log"
         x86, x86_info = run_counted(
-            [qemu_x86, "-plugin", f"{plugin},nr={X86_64_NR_UMASK}", "-d", "plugin", "-D",
-             str(x86_log), real_py],
-            base_env | {"PYTHONPATH": host_path}, ticks, empty, x86_log, wl)
+            [
+                qemu_x86,
+                "-plugin",
+                f"{plugin},nr={X86_64_NR_UMASK}",
+                "-d",
+                "plugin",
+                "-D",
+                str(x86_log),
+                real_py,
+            ],
+            base_env | {"PYTHONPATH": host_path},
+            ticks,
+            empty,
+            x86_log,
+            wl,
+        )
     native = subprocess.run(
         [real_py, str(WORKLOAD), "--ticks", str(ticks), "--empty", "0", *wl],
-        env=base_env | {"PYTHONPATH": host_path}, capture_output=True, text=True, check=True)
+        env=base_env | {"PYTHONPATH": host_path},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     native_info = json.loads(native.stdout.strip().splitlines()[-1])
     if arm_info["mode"] != "flying" or x86_info["mode"] != "flying":
         raise EstimateError(f"the measured ticks were not in flight (mode {arm_info['mode']})")
 
     arm_d, x86_d = dist(arm), dist(x86)
+    # ticks that carry the slower sensors' updates (mag, baro, position) stand out
+    heavy = [c for c in arm if c > 1.5 * arm_d["p50"]]
+    light = [c for c in arm if c <= 1.5 * arm_d["p50"]]
+    classes = {
+        "base_ticks": {
+            "fraction": round(len(light) / len(arm), 3),
+            "mean_insn": round(statistics.fmean(light)) if light else None,
+        },
+        "heavy_ticks": {
+            "fraction": round(len(heavy) / len(arm), 3),
+            "mean_insn": round(statistics.fmean(heavy)) if heavy else None,
+        },
+    }
+    bench = None
+    mcr = shutil.which("mcr", path=os.path.dirname(sys.executable)) or shutil.which("mcr")
+    if mcr is not None:
+        b = subprocess.run([mcr, "bench", "loop", "--json"], capture_output=True, text=True)
+        if b.returncode == 0:
+            bench = json.loads(b.stdout.strip().splitlines()[-1]).get("step_us")
     period_us = 1e6 / args.rate_hz
     mhz = host_mhz()
-    host_ns = native_info["wall_ns_per_tick"]
+    host_ns = native_info["wall_ns_p50"]
 
     def board_us(insn: float, cpi: float) -> float:
         return insn * cpi / A8_MHZ
 
     board = {}
-    for label, cpi in (("optimistic", CPI_RANGE[0]), ("nominal", CPI_NOMINAL),
-                       ("pessimistic", CPI_RANGE[1])):
+    for label, cpi in (
+        ("optimistic", CPI_RANGE[0]),
+        ("nominal", CPI_NOMINAL),
+        ("pessimistic", CPI_RANGE[1]),
+    ):
         board[label] = {
             "cpi": cpi,
             "tick_us": {k: round(board_us(v, cpi), 1) for k, v in arm_d.items()},
@@ -208,22 +276,29 @@ def estimate(args: argparse.Namespace) -> dict:
         f"500 Hz: tick p99 {board['nominal']['tick_us']['p99']:.0f} us nominal, "
         f"{pess['tick_us']['p99']:.0f} us pessimistic (max {pess['tick_us']['max']:.0f} us) "
         f"of a {period_us:.0f} us period -> "
-        + ("fits with margin (pessimistic p99 <= 50% of the period)" if fits else
-           "fits without margin" if fits_at_all else "does NOT fit")
+        + (
+            "fits with margin (pessimistic p99 <= 50% of the period)"
+            if fits
+            else "fits without margin"
+            if fits_at_all
+            else "does NOT fit"
+        )
     )
     return {
         "method": "ARM instructions per tick counted under qemu-arm (TCG plugin, Debian armhf "
-                  "CPython) x assumed Cortex-A8 CPI / 720 MHz",
+        "CPython) x assumed Cortex-A8 CPI / 720 MHz",
         "ticks": ticks,
         "warmup_s": args.warmup_s,
         "armhf_python": arm_info["python"],
         "host_python": native_info["python"],
         "arm_insn_per_tick": {k: round(v) for k, v in arm_d.items()},
         "x86_64_insn_per_tick": {k: round(v) for k, v in x86_d.items()},
+        "arm_tick_classes": classes,
         "arm_over_x86_insn": round(arm_d["mean"] / x86_d["mean"], 3),
-        "host_native_us_per_tick": round(host_ns / 1000.0, 2),
+        "host_native_us_per_tick_p50": round(host_ns / 1000.0, 2),
+        "host_bench_loop_step_us": bench,  # `mcr bench loop --json` on the host, for comparison
         "host_mhz": mhz,
-        "host_effective_ipc": round(x86_d["mean"] / (host_ns * 1e-3 * mhz), 2) if mhz else None,
+        "host_effective_ipc": round(x86_d["p50"] / (host_ns * 1e-3 * mhz), 2) if mhz else None,
         "board_mhz": A8_MHZ,
         "board": board,
         "period_us": period_us,
