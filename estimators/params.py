@@ -52,7 +52,8 @@ PARAMS: tuple[ParamDef, ...] = (
     _f("EKF_ACC_GATE", 0.15, 0.01, 1.0, "g", "accel not fused when ||f|-g| above this"),
     _f("EKF_MAG_NOISE", 0.01, 1.0e-4, 1.0, "gauss", "magnetometer noise per axis"),
     _f("EKF_MAG_GATE", 4.0, 1.0, 20.0, "SD", "mag heading innovation gate"),
-    _f("EKF_MAG_DECL", 0.0, -3.1416, 3.1416, "rad", "magnetic declination (east +)"),
+    # default: Compiegne (Heudiasyc, the MCR's lab), WMM2010 0.8 deg east = the SIL field
+    _f("EKF_MAG_DECL", 0.01395, -3.1416, 3.1416, "rad", "magnetic declination (east +)"),
     _i("EKF_MAG_INCL", 1, 0, 1, "", "also fuse the field inclination (3-D field)"),
     _f("EKF_MAG_FIELD", 0.0, 0.0, 2.0, "gauss", "expected field strength (0: learn)"),
     _f("EKF_MAG_FTOL", 0.25, 0.01, 1.0, "", "mag rejected when |B| off by this frac"),

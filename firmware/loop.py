@@ -49,22 +49,28 @@ def _load(ref: str):  # type: ignore[no-untyped-def]
     return getattr(importlib.import_module(module), attr)
 
 
-def make_estimator(params: ParamTable, nominal_dt: float):  # type: ignore[no-untyped-def]
-    """The estimator of this build (the first complementary filter)."""
-    from estimators.complementary import ComplementaryEstimator
+def make_estimator(params: ParamTable, vehicle: Vehicle, nominal_dt: float):  # type: ignore[no-untyped-def]
+    """The estimator chosen by EST_TYPE: 0 = the multiplicative EKF with vertical and
+    horizontal filters (:mod:`estimators.estimator`), 1 = the first complementary filter
+    (:mod:`estimators.complementary`), kept as a simpler reference."""
+    if int(params["EST_TYPE"]) == 1:
+        from estimators.complementary import ComplementaryEstimator
 
-    est = ComplementaryEstimator(
-        nominal_dt=nominal_dt,
-        kp_acc=params["EST_KP_ACC"],
-        ki_acc=params["EST_KI_ACC"],
-        kp_acc_fly=params["EST_KP_ACC_FLY"],
-        kp_mag=params["EST_KP_MAG"],
-        pos_wc=params["EST_POS_WC"],
-        baro_wc=params["EST_BARO_WC"],
-        init_samples=int(params["EST_INIT_N"]),
-    )
-    est.mag_decl = params["EST_MAG_DECL"]
-    return est
+        est = ComplementaryEstimator(
+            nominal_dt=nominal_dt,
+            kp_acc=params["EST_KP_ACC"],
+            ki_acc=params["EST_KI_ACC"],
+            kp_acc_fly=params["EST_KP_ACC_FLY"],
+            kp_mag=params["EST_KP_MAG"],
+            pos_wc=params["EST_POS_WC"],
+            baro_wc=params["EST_BARO_WC"],
+            init_samples=int(params["EST_INIT_N"]),
+        )
+        est.mag_decl = params["EST_MAG_DECL"]
+        return est
+    from estimators.estimator import Estimator
+
+    return Estimator(params, vehicle)
 
 
 class FlightLoop:
@@ -87,7 +93,7 @@ class FlightLoop:
         self.params = params
         self.rate_hz = int(params["LOOP_RATE_HZ"])
         self.dt = 1.0 / self.rate_hz
-        self.estimator = make_estimator(params, self.dt)
+        self.estimator = make_estimator(params, vehicle, self.dt)
         self.controller = _load(ctrl_ref)(vehicle, params)
         self.allocator = _load(alloc_ref)(vehicle, params)
         self.modes = ModeMachine()
@@ -107,6 +113,10 @@ class FlightLoop:
         self._idle = float(params["MOT_IDLE_FRAC"])
         self._land_speed = float(params["LAND_SPEED"])
         self._still_ticks = 0
+        self._complementary = int(params["EST_TYPE"]) == 1
+        self._vel_mode = False
+        self._man_vel = float(params["MAN_VEL_MAX"])
+        self._man_yaw_rate = float(params["MAN_YAW_RATE"])
         self._health_now = [0] * 7
         self._health_sent = [-1] * 7
         self.reject_count = 0
@@ -127,14 +137,23 @@ class FlightLoop:
             self.seq = (self.seq + 1) & 0xFFFF
             self.out.write(self._spec[Kind.EVENT], Kind.EVENT, self.seq, now, code, severity, arg)
 
-    def prearm_ok(self) -> bool:
-        """Pre-arm checks: estimator initialised, IMU healthy, vehicle still."""
-        e = self.estimator
-        if not e.initialised or self.hal.imu.health() != Health.OK:
-            return False
+    def prearm_refusal(self) -> str | None:
+        """Why arming is refused now (None: pre-arm checks pass): IMU healthy, estimator
+        initialised, gyro calibrated and the vehicle still (the estimator's checks)."""
+        if self.hal.imu.health() != Health.OK:
+            return "IMU unhealthy"
+        refusal = getattr(self.estimator, "arming_refusal", None)
+        if refusal is not None:
+            return refusal()
+        if not self.estimator.initialised:
+            return "estimator not initialised"
         w = self.est
-        rate = math.sqrt(w.rate_x_rad_s ** 2 + w.rate_y_rad_s ** 2 + w.rate_z_rad_s ** 2)
-        return rate < 0.1
+        if math.sqrt(w.rate_x_rad_s ** 2 + w.rate_y_rad_s ** 2 + w.rate_z_rad_s ** 2) > 0.1:
+            return "vehicle is being moved"
+        return None
+
+    def prearm_ok(self) -> bool:
+        return self.prearm_refusal() is None
 
     def command(self, cmd: int, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
                 p4: float = 0.0, now_ns: int | None = None) -> Result:
@@ -149,17 +168,47 @@ class FlightLoop:
             res = modes.takeoff(now)
             if res == Result.ACCEPTED:
                 self.hold_here()
-                if p1 > 0.0:
+                if p1 > 0.0 and math.isfinite(p1):
                     self.sp.pos_d_m = self.est.pos_d_m - p1
+                if math.isfinite(p4):
+                    self.sp.yaw_rad = p4
+        elif cmd == CommandId.SET_VELOCITY:
+            res = self._velocity_target(p1, p2, p3, p4)
+        elif cmd == CommandId.MANUAL:
+            # sticks in [-1, 1]: x forward / y right -> velocity (MAN_VEL_MAX), z -> climb
+            # (0.5 = hold), r -> yaw rate; the same velocity-target path
+            vmax = self._man_vel
+            if not all(math.isfinite(v) for v in (p1, p2, p3, p4)):
+                res = Result.DENIED
+            else:
+                c, s = math.cos(self.est.yaw_rad), math.sin(self.est.yaw_rad)
+                vn = vmax * (c * p1 - s * p2)
+                ve = vmax * (s * p1 + c * p2)
+                vd = -vmax * (2.0 * p3 - 1.0)
+                res = self._velocity_target(vn, ve, vd, p4 * self._man_yaw_rate)
+        elif cmd == CommandId.CALIBRATE_GYRO:
+            cal = getattr(self.estimator, "start_gyro_calibration", None)
+            if modes.mode != Mode.DISARMED or cal is None:
+                res = Result.DENIED
+            else:
+                cal()
+                res = Result.ACCEPTED
+        elif cmd == CommandId.REBOOT:
+            # the loop cannot restart its own process: it accepts only while disarmed and
+            # leaves the restart to the process supervisor (systemd) via the event
+            res = Result.ACCEPTED if modes.mode == Mode.DISARMED else Result.DENIED
         elif cmd == CommandId.LAND:
             res = modes.land(now)
         elif cmd == CommandId.SET_POSITION:
             if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(p3)):
                 res = Result.DENIED
             else:
-                self.sp.pos_n_m, self.sp.pos_e_m, self.sp.pos_d_m = p1, p2, p3
+                sp = self.sp
+                sp.pos_n_m, sp.pos_e_m, sp.pos_d_m = p1, p2, p3
+                sp.vel_n_m_s = sp.vel_e_m_s = sp.vel_d_m_s = sp.yaw_rate_rad_s = 0.0
+                self._vel_mode = False
                 if math.isfinite(p4):
-                    self.sp.yaw_rad = p4
+                    sp.yaw_rad = p4
                 res = Result.ACCEPTED
         elif cmd == CommandId.HOLD:
             self.hold_here()
@@ -169,9 +218,25 @@ class FlightLoop:
         if res == Result.ACCEPTED and cmd in (CommandId.ARM, CommandId.DISARM,
                                                CommandId.TAKEOFF, CommandId.LAND):
             self._event(now, Event.MODE, 0, float(modes.mode))
+            set_armed = getattr(self.estimator, "set_armed", None)
+            if set_armed is not None:
+                set_armed(modes.mode != Mode.DISARMED)
         self._event(now, Event.COMMAND_RESULT, 0, float(int(cmd) * 100 + int(res)))
         self.last_result = res
         return res
+
+    def _velocity_target(self, vn: float, ve: float, vd: float, yaw_rate: float) -> Result:
+        """Hold a velocity (NED, m/s) and yaw rate: the position setpoint moves with it."""
+        if self.modes.mode != Mode.FLYING:
+            return Result.DENIED
+        if not all(math.isfinite(v) for v in (vn, ve, vd, yaw_rate)):
+            return Result.DENIED
+        sp, e = self.sp, self.est
+        sp.pos_n_m, sp.pos_e_m, sp.pos_d_m = e.pos_n_m, e.pos_e_m, e.pos_d_m
+        sp.vel_n_m_s, sp.vel_e_m_s, sp.vel_d_m_s = vn, ve, vd
+        sp.yaw_rate_rad_s = yaw_rate
+        self._vel_mode = True
+        return Result.ACCEPTED
 
     def hold_here(self) -> None:
         """Setpoint = current estimated position and heading, zero derivatives."""
@@ -180,6 +245,7 @@ class FlightLoop:
             setattr(sp, name, 0.0)
         sp.pos_n_m, sp.pos_e_m, sp.pos_d_m = e.pos_n_m, e.pos_e_m, e.pos_d_m
         sp.yaw_rad = e.yaw_rad
+        self._vel_mode = False
 
     def _drain(self, now: int) -> None:
         inp = self.inp
@@ -247,13 +313,16 @@ class FlightLoop:
                               f.device_id, f.received_ns, f.north_m, f.east_m, f.down_m,
                               f.std_m, f.vel_north_m_s, f.vel_east_m_s, f.vel_down_m_s)
         mode = self.modes.mode
-        est.flying = mode == Mode.FLYING or mode == Mode.LANDING
+        if self._complementary:
+            est.flying = mode == Mode.FLYING or mode == Mode.LANDING
         st = self.est
         est.output(st)
         act, ctrl = self.act, self.ctrl
         if mode == Mode.FLYING or mode == Mode.LANDING:
             if mode == Mode.LANDING:
                 self._landing_setpoint(now)
+            elif self._vel_mode:
+                self._advance_velocity_setpoint()
             t_s = (now - self.t0_ns) * 1e-9
             self.controller.update(st, self.sp, t_s, self.dt, ctrl)
             self.allocator.allocate(ctrl, act)
@@ -286,6 +355,14 @@ class FlightLoop:
             self._telemetry(now, int(mode))
             self._health(now)
         self.tick_count += 1
+
+    def _advance_velocity_setpoint(self) -> None:
+        """Velocity target: integrate the setpoint so position and velocity agree."""
+        sp, dt = self.sp, self.dt
+        sp.pos_n_m += sp.vel_n_m_s * dt
+        sp.pos_e_m += sp.vel_e_m_s * dt
+        sp.pos_d_m += sp.vel_d_m_s * dt
+        sp.yaw_rad = (sp.yaw_rad + sp.yaw_rate_rad_s * dt + math.pi) % (2.0 * math.pi) - math.pi
 
     def _landing_setpoint(self, now: int) -> None:
         """Descend at LAND_SPEED; touchdown when the vehicle stops descending for 0.5 s.

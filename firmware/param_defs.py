@@ -35,6 +35,8 @@ CORE_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("BS_KPSI1", float, 16.0, 0.01, 400.0, "1/s^2", "Yaw gain k_psi1 (eq. 27)", P),
     ParamDef("BS_KPSI2", float, 8.0, 0.01, 100.0, "1/s", "Yaw damping k_psi2 (eq. 27)", P),
     ParamDef("BS_MAX_TILT", float, 0.6, 0.05, 1.2, "rad", "Tilt limit of the MCR controller", P),
+    ParamDef("EST_TYPE", int, 0, 0, 1, "", "Estimator: 0 = EKF (estimators/estimator.py), "
+             "1 = complementary filter (estimators/complementary.py)", RB),
     # first estimator (estimators/complementary.py)
     ParamDef("EST_KP_ACC", float, 0.3, 0.0, 10.0, "rad/s", "Attitude accel correction gain", P),
     ParamDef("EST_KP_ACC_FLY", float, 0.05, 0.0, 10.0, "rad/s",
@@ -48,6 +50,8 @@ CORE_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("EST_INIT_N", int, 500, 10, 5000, "samples", "IMU samples averaged at start", P),
     # modes
     ParamDef("LAND_SPEED", float, 0.5, 0.1, 2.0, "m/s", "Descent rate in LANDING", P),
+    ParamDef("MAN_VEL_MAX", float, 1.0, 0.1, 5.0, "m/s", "Velocity at full stick (MANUAL)", P),
+    ParamDef("MAN_YAW_RATE", float, 0.8, 0.1, 3.0, "rad/s", "Yaw rate at full stick", P),
     ParamDef("MOT_IDLE_FRAC", float, 0.15, 0.0, 0.5, "", "Rotor idle speed / max when armed", P),
 )
 

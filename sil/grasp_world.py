@@ -93,7 +93,7 @@ class GraspConfig:
     firmware: str = "truth"
     # parameter values the scenario sets on top of the table (name, value)
     param_overrides: tuple[tuple[str, float], ...] = ()
-    pre_s: float = 2.0  # loop mode: estimator start-up (EST_INIT_N), arm, take-off before t=0
+    pre_s: float = 2.5  # loop mode: estimator start-up (1.5 s), arm, take-off before t=0
 
 
 def config_for(name: str, seed: int) -> GraspConfig:
@@ -106,7 +106,9 @@ def config_for(name: str, seed: int) -> GraspConfig:
         return GraspConfig(name=name, approach_rate=4.0, start_jitter_m=jitter)
     # with the estimator in the loop the relay of sigma' = sgn(S_q) and the bang-bang u' of
     # eqs. 40-42 turn the estimate's noise into chatter: boundary layer and equivalent u'
-    loop_params = (("QSM_POS_BL", 0.05), ("QSM_UDOT_MODE", 1))
+    # The 1 cm meeting at t_b needs the 500 Hz complementary estimator: the EKF's 50 Hz
+    # navigation filters leave the vehicles 0.3-1.1 m off at t_b (measured, EST_TYPE=0).
+    loop_params = (("QSM_POS_BL", 0.05), ("QSM_UDOT_MODE", 1), ("EST_TYPE", 1))
     if name == "grasp-loop":
         return GraspConfig(name=name, start_jitter_m=jitter, firmware="loop",
                            param_overrides=loop_params)

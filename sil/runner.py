@@ -126,14 +126,15 @@ class Flight:
         self.ground = GroundStats() if scenario.kind == "ground" else None
 
     def _hover_script(self) -> list[tuple[int, Callable[[], object]]]:
-        """Commands before release: arm when the estimator is up, take off at -1 s."""
+        """Commands before release: arm 1 s before release (the estimator has its attitude
+        and boot gyro calibration 1.5 s after boot), spin up and take off 0.5 s before."""
         loop = self.loop
         t_rel = self.release_ns
         return [
-            (t_rel - 1_500_000_000, lambda: loop.command(CommandId.ARM)),
-            (t_rel - 1_000_000_000, lambda: loop.command(CommandId.TAKEOFF)),
+            (t_rel - 1_000_000_000, lambda: loop.command(CommandId.ARM)),
+            (t_rel - 500_000_000, lambda: loop.command(CommandId.TAKEOFF)),
             # the paper regulates to the equilibrium: heading 0, at the release point
-            (t_rel - 999_000_000, lambda: loop.command(
+            (t_rel - 499_000_000, lambda: loop.command(
                 CommandId.SET_POSITION, loop.sp.pos_n_m, loop.sp.pos_e_m, loop.sp.pos_d_m,
                 self.scenario.yaw_setpoint_rad)),
         ]

@@ -85,6 +85,116 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=30.0,
         help="assumed kernel cost per bus transfer on the board (not measured)",
     )
+    p.add_argument(
+        "--arm-root",
+        default=None,
+        help="Debian armhf root (deploy/check-armhf.sh): also count the ARM "
+        "instructions of the reads under qemu-arm for a board estimate",
+    )
+    p.add_argument(
+        "--arm-plugin",
+        default=None,
+        help="qemu instruction-window plugin (default: ROOT/../qemu_insn_window.so)",
+    )
+
+
+def _windows(log: str) -> list[int]:
+    with open(log) as fh:
+        for line in fh:
+            if line.startswith("mcr-insn-window:"):
+                return [int(c) for c in line.split("counts=", 1)[1].strip().split(",") if c]
+    raise RuntimeError(f"the qemu plugin printed no counts ({log})")
+
+
+def arm_estimate(root: str, plugin: str | None, board: str, ticks: int = 300) -> dict[str, Any]:
+    """ARM instruction counts of the sensor read (qemu-arm + deploy/qemu_insn_window.c) and
+    the board time they give at 720 MHz for an assumed CPI (2.0 nominal, 3.0 pessimistic,
+    the planning figures of docs/deploy.md)."""
+    import json
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    rootp = Path(root)
+    plug = Path(plugin) if plugin else rootp.parent / "qemu_insn_window.so"
+    qemu = shutil.which("qemu-arm")
+    py = rootp / "usr/bin/python3.11"
+    if qemu is None or not py.exists() or not plug.exists():
+        raise RuntimeError(f"need qemu-arm, {py} and {plug}")
+    workload = Path(__file__).with_name("hal_workload.py")
+    empty = 50
+    out: dict[str, Any] = {}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env |= {"PYTHONDONTWRITEBYTECODE": "1", "PYTHONNOUSERSITE": "1"}
+    with tempfile.TemporaryDirectory() as tmp:
+        for what in ("read", "emulator", "periphery"):
+            log = os.path.join(tmp, f"{what}.log")
+            proc = subprocess.run(
+                [
+                    qemu,
+                    "-L",
+                    str(rootp),
+                    "-plugin",
+                    str(plug),
+                    "-d",
+                    "plugin",
+                    "-D",
+                    log,
+                    str(py),
+                    str(workload),
+                    "--what",
+                    what,
+                    "--board",
+                    board,
+                    "--ticks",
+                    str(ticks),
+                    "--empty",
+                    str(empty),
+                ],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=900,
+            )
+            if proc.returncode != 0:
+                raise RuntimeError(f"workload {what} failed: {proc.stderr.strip()[-300:]}")
+            info = json.loads(proc.stdout.strip().splitlines()[-1])
+            w = _windows(log)
+            marks = statistics.median(w[-empty:])
+            out[what] = ([c - marks for c in w[:-empty]], info)
+    read, rinfo = out["read"]
+    emu, _ = out["emulator"]
+    per, pinfo = out["periphery"]
+    kinds = pinfo["kinds"]
+    cost = {k: statistics.median(per[i :: len(kinds)]) for i, k in enumerate(kinds)}
+    driver = (sum(read) - sum(emu)) / ticks
+    spi_per_tick = rinfo["spi_transfers"] / ticks
+    # the barometer's I2C traffic is commands (one write) and ADC reads (write, then read)
+    i2c_per_tick = rinfo["i2c_transfers"] / ticks
+    user_bus = (
+        spi_per_tick * cost["spi_29B"]
+        + i2c_per_tick / 2 * (cost["i2c_dev_w1"] + cost["i2c_dev_w1_r3"]) / 2
+    )
+    total = driver + user_bus
+    s = sorted(read)
+    res: dict[str, Any] = {
+        "method": "ARM instructions counted under qemu-arm (Debian armhf CPython 3.11, "
+        "TCG plugin deploy/qemu_insn_window.c); driver = read windows minus the "
+        "emulated chips' windows; bus user-space cost per transfer measured with "
+        "the ioctl stubbed; CPI assumed (docs/deploy.md)",
+        "driver_insn_per_tick_mean": round(driver),
+        "read_incl_emulator_insn_p50": s[len(s) // 2],
+        "read_incl_emulator_insn_p99": s[int(0.99 * len(s))],
+        "bus_user_insn_per_transfer": {k: round(v) for k, v in cost.items()},
+        "spi_transfers_per_tick": round(spi_per_tick, 3),
+        "i2c_transfers_per_tick": round(i2c_per_tick, 3),
+        "sensor_read_insn_per_tick_mean": round(total),
+    }
+    for cpi in (2.0, 3.0):
+        us = total * cpi / 720.0
+        res[f"board_cpu_us_per_tick_cpi{cpi:g}"] = round(us, 1)
+        res[f"board_cpu_share_of_2ms_tick_cpi{cpi:g}"] = round(us / 2000.0, 4)
+    return res
 
 
 def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
@@ -142,7 +252,7 @@ def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
 
     # a pre-exported sysfs tree of plain files: the writes cost what a sysfs write costs
     # in user space (the kernel side on the board is not in this figure)
-    for o in board.escs:
+    for o in (*board.escs, *board.servos):
         if o["driver"] == "sysfs":
             d = os.path.join(sysfs_root, f"pwmchip{o['chip']}", f"pwm{o['channel']}")
             os.makedirs(d, exist_ok=True)
@@ -279,13 +389,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         health = {e.name: e.health().name for e in lb.devices}
         lb.close()
 
+    arm = None
+    if getattr(args, "arm_root", None):
+        arm = arm_estimate(args.arm_root, args.arm_plugin, args.board)
     n = len(drv)
     mean_drv = statistics.fmean(drv) / 1e3
     wire_us = wire / ticks * 1e6
     xfers = transfers / ticks
     overhead = args.transfer_overhead_us * xfers
     tick_us = TICK_S * 1e6
-    return {
+    result: dict[str, Any] = {
         "board": args.board,
         "ticks": ticks,
         "per_driver": per,
@@ -318,3 +431,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "this_machine_cpu_share_of_2ms_tick": round(mean_drv / tick_us, 4),
         "health_after": health,
     }
+    if arm is not None:
+        bb = result["board_bus_time"]
+        arm["board_total_us_per_tick_cpi3"] = round(
+            arm["board_cpu_us_per_tick_cpi3"] + bb["sensor_bus_estimate_us_per_tick"], 1
+        )
+        arm["board_total_share_of_2ms_tick_cpi3"] = round(
+            arm["board_total_us_per_tick_cpi3"] / tick_us, 4
+        )
+        result["board_estimate"] = arm
+    return result

@@ -69,7 +69,13 @@ class SpiRegisters:
         self._frames: dict[int, bytes] = {}  # (reg << 16 | n) -> read frame, built once
 
     def read(self, reg: int, n: int) -> bytes:
-        return self.read_at(reg, n, self.read_hz)
+        bus = self.bus
+        if bus.speed_hz != self.read_hz:
+            bus.set_speed(self.read_hz)
+        tx = self._frames.get((reg << 16) | n)
+        if tx is None:
+            return self.read_at(reg, n, self.read_hz)
+        return bus.transfer(tx)[1:]
 
     def read_slow(self, reg: int, n: int) -> bytes:
         """Read at the write (configuration) clock, for registers with a lower SCLK limit."""

@@ -83,3 +83,32 @@ def test_spi_registers_read_flag_and_speeds():
     with pytest.raises(BusTransferError) as ei:
         regs.read(0x3B, 2)
     assert ei.value.fault is BusFault.IO
+
+
+def test_plain_i2c_dev_path_for_single_message_transfers(monkeypatch):
+    """With a real i2c-dev fd, single writes/reads are ioctl(I2C_SLAVE) + write(2)/read(2)."""
+    import os
+
+    import hal.linux.i2c as mod
+
+    calls = []
+    monkeypatch.setattr(mod.fcntl, "ioctl", lambda fd, req, arg: calls.append((req, arg)))
+    r, w = os.pipe()
+
+    class _Dev:  # what periphery.I2C exposes: transfer() and fd
+        fd = w
+
+        def transfer(self, addr, msgs):
+            raise AssertionError("single-message transfers must not go through I2C_RDWR")
+
+    bus = I2cBus(_Dev(), "/dev/i2c-3")
+    cmds = I2cCommands(bus, 0x77)
+    cmds.command(0x48)
+    cmds.command(0x58)
+    I2cRegisters(bus, 0x40).write_block(0x06, b"\x00\x00\x10\x01")
+    assert os.read(r, 64) == b"\x48\x58\x06\x00\x00\x10\x01"
+    assert calls == [(mod.I2C_SLAVE, 0x77), (mod.I2C_SLAVE, 0x40)]  # only on address change
+    os.close(r)
+    os.close(w)
+    with pytest.raises(BusError):
+        cmds.command(0x00)  # the fd is gone: EBADF is a BusError, not an OSError

@@ -82,7 +82,7 @@ def test_printed_table2_rate_is_not_flyable_by_the_real_vehicle():
 
 
 def test_every_vehicle_through_its_flight_loop_and_estimator_grasps():
-    """grasp-loop: four FlightLoops (complementary estimator, modes) on their own SIL HALs."""
+    """grasp-loop: four FlightLoops (estimator, modes) on their own SIL HALs."""
     s = run_grasp_scenario("grasp-loop", 2.6)
     assert s["pass"]["within_1cm_at_t_b"] and s["pass"]["contacts_within_20ms"], s
     assert s["pass"]["ranks_full_after_grasp"]

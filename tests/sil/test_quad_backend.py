@@ -26,7 +26,7 @@ def _fly(seed: int):
     n = 0
     while be.t_ns < 9_000_000_000:
         be.step()
-        if n == 750:
+        if n == 800:  # the estimator is ready 1.5 s after boot (attitude + gyro cal)
             assert loop.command(CommandId.ARM) == 0
         if n == 1000:
             assert loop.command(CommandId.TAKEOFF) == 0

@@ -77,6 +77,7 @@ USER_RESET_BITS = 0x07  # FIFO_RST, I2C_MST_RST, SIG_COND_RST: self-clearing, no
 
 CONFIG_PER_CALL = 8  # configuration registers written or verified per start-up call
 FIFO_SIZE = 512  # PS 3.1 / RM reg 114 (13-bit count, 512-byte FIFO)
+_CLEAR_ON_SAMPLE = int(HF.STALE | HF.STUCK | HF.OUT_OF_RANGE | HF.FIFO_OVERFLOW)
 FRAME = 14  # accel 6 + temp 2 + gyro 6
 _FRAME = struct.Struct(">7h")
 _MAG = struct.Struct("<3h")
@@ -195,6 +196,12 @@ class Mpu9250:
         self.mag_who_am_i = -1
         self.mag_was_running = False
         self._read_slow = getattr(io, "read_slow", io.read)
+        self._read_fast = io.read
+        self._io = self._bus._io
+        self.check_every = cfg.check_every
+        self.fifo_mode = cfg.mode == "fifo"
+        self.stuck_ns = int(cfg.stuck_window_s * 1e9)
+        self.max_fifo_bytes = FRAME * cfg.max_fifo_frames
         self.imu = Mpu9250Imu(self)
         self.mag = Ak8963Mag(self)
 
@@ -220,7 +227,7 @@ class Mpu9250:
 
     # --- bus helpers (never raise) -------------------------------------------------------
     def _rd(self, reg: int, n: int) -> bytes | None:
-        out = self._bus._io(self.io.read, reg, n)
+        out = self._io(self._read_fast, reg, n)
         return None if out is FAIL else out
 
     def _rd_cfg(self, reg: int, n: int) -> bytes | None:
@@ -389,12 +396,12 @@ class Mpu9250:
         if self.state != _RUN and not self.step():
             return None
         self.reads += 1
-        if self.reads % self.cfg.check_every == 0:
+        if self.reads % self.check_every == 0:
             self._check_config()
             if self.state != _RUN:
                 return None
         now = self.clock.monotonic_ns()
-        if self.cfg.mode == "fifo":
+        if self.fifo_mode:
             sample = self._read_fifo(now)
         else:
             sample = self._read_poll(now)
@@ -423,7 +430,7 @@ class Mpu9250:
         if count == 0:
             return None
         h = self.h
-        if count % FRAME or count > FRAME * self.cfg.max_fifo_frames:
+        if count % FRAME or count > self.max_fifo_bytes:
             # overflowed (>= 512 wraps frames) or fell behind: drop the lot, start aligned
             h.fifo_overflows += 1
             h.set(HF.FIFO_OVERFLOW, True)
@@ -448,7 +455,6 @@ class Mpu9250:
             sgz += gz
             if 32767 in frame or -32768 in frame:  # a saturated axis (temp cannot get there)
                 sat = True
-        h.set(HF.FIFO_OVERFLOW, False)
         t_ns = now - (n * self.period_ns) // 2
         return self._emit(
             t_ns, now, frame, sat, sgx / n, sgy / n, sgz / n, sax / n, say / n, saz / n, st / n
@@ -480,7 +486,7 @@ class Mpu9250:
         h = self.h
         h.samples += 1
         self.last_sample_ns = now
-        h.set(HF.STALE, False)
+        clear = _CLEAR_ON_SAMPLE  # flags a good sample clears (plain int ops: hot path)
         lf = self.last_frame
         if (
             lf is not None
@@ -491,21 +497,25 @@ class Mpu9250:
             and frame[5] == lf[5]
             and frame[6] == lf[6]
         ):
-            if now - self.same_since_ns > self.cfg.stuck_window_s * 1e9:
+            if now - self.same_since_ns > self.stuck_ns:
                 if not h.flags & HF.STUCK:
                     h.stuck_events += 1
-                h.set(HF.STUCK, True)
+                    h.flags |= HF.STUCK
+            clear &= ~HF.STUCK
         else:
             self.same_since_ns = now
-            h.set(HF.STUCK, False)
         self.last_frame = frame
         temp_c = t / TEMP_LSB_PER_C + TEMP_OFFSET_C
         if not -40.0 <= temp_c <= 85.0:  # PS table 4: operating range
             sat = True
-        if sat and not self.saturated:
-            h.range_events += 1
+        if sat:
+            if not self.saturated:
+                h.range_events += 1
+            h.flags |= HF.OUT_OF_RANGE
+            clear &= ~HF.OUT_OF_RANGE
         self.saturated = sat
-        h.set(HF.OUT_OF_RANGE, sat)
+        if h.flags & clear:
+            h.flags &= ~clear
         gs, as_ = self.gyro_scale, self.accel_scale
         return self.mounting.imu_sample(
             t_ns, self.device_id, gx * gs, gy * gs, gz * gs, ax * as_, ay * as_, az * as_, temp_c
