@@ -614,6 +614,12 @@ class Estimator:
             return "attitude estimate bad"
         return None
 
+    def start_gyro_calibration(self) -> None:
+        """Measure the gyro offset again over the next still window (the loop's
+        CALIBRATE_GYRO command, MAV_CMD_PREFLIGHT_CALIBRATION); arming waits for it."""
+        self.gyro_cal = GyroBootCalibration(self.still)
+        self.boot_cal = True
+
     def calibration_params(self) -> dict[str, float]:
         """Boot gyro offset as parameter values (CAL_GYRO_*: the raw-gyro mean while still,
         the offset subtracted from the raw gyro)."""

@@ -30,3 +30,33 @@ def test_landing_detector_waits_for_touchdown():
     assert f.loop.modes.mode.text == "landing"
     assert not f.backend.model.on_ground
     assert f.loop.act.motors[0] > 0.5
+
+
+def test_gyro_calibration_command_on_the_ground():
+    from firmware.commands import CommandId
+    from firmware.modes import Result
+
+    f = Flight(get_scenario("ground-idle"))
+    f.run(2.0)
+    loop = f.loop
+    assert loop.prearm_refusal() is None
+    assert loop.command(CommandId.CALIBRATE_GYRO) == Result.ACCEPTED
+    assert "gyro calibration" in (loop.prearm_refusal() or "")
+    f.run(4.0)  # still on the ground: the new calibration completes
+    assert loop.prearm_refusal() is None
+    assert loop.command(CommandId.ARM) == Result.ACCEPTED
+    assert loop.command(CommandId.CALIBRATE_GYRO) == Result.DENIED  # not while armed
+
+
+def test_velocity_target_moves_the_vehicle():
+    from firmware.commands import CommandId
+    from firmware.modes import Result
+
+    f = Flight(get_scenario("takeoff-land"))
+    f.run(7.0)  # hovering at 2 m (the scripted SET_POSITION comes at 12 s)
+    loop = f.loop
+    assert loop.command(CommandId.SET_VELOCITY, 0.5, 0.0, 0.0, 0.0) == Result.ACCEPTED
+    n0 = f.backend.model.pn
+    f.run(11.0)
+    assert 1.4 < f.backend.model.pn - n0 < 2.6  # about 0.5 m/s for 4 s
+    assert loop.command(CommandId.SET_VELOCITY, float("nan"), 0, 0, 0) == Result.DENIED
