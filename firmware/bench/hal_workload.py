@@ -7,8 +7,9 @@ loaded, which counts the guest instructions between ``umask(MARK_BEGIN)`` and
 
 * ``--what read``: one window per tick around the sensor read (IMU, magnetometer,
   barometer): driver + bus layer + emulated chips;
-* ``--what emulator``: one window around every call into an emulated chip (the chips' share
-  of the ``read`` windows, to subtract);
+* ``--what emulator``: one window around every call into a fake bus object (the fake
+  ``I2C``/``SPI`` and the emulated chip behind it: their share of the ``read`` windows, to
+  subtract);
 * ``--what periphery``: windows around python-periphery's own ``SPI.transfer`` /
   ``I2C.transfer`` Python code with the ``ioctl`` replaced by a no-op: what the real bus
   calls cost in user space on top of the driver (the kernel side is not in it);
@@ -165,19 +166,19 @@ def main(argv: list[str] | None = None) -> int:
             for fn in reads:
                 fn()
         if args.what == "emulator":
-            for chip in op.chips.values():
-                for name in ("spi_transfer", "i2c_read", "i2c_write"):
-                    f = getattr(chip, name, None)
-                    if f is None:
-                        continue
+            # the fake bus objects and the chips behind them: on the board, this is where
+            # periphery's transfer (counted by --what periphery) and the kernel take over
+            fakes = [*op.spi_devs.values(), *op.i2c_buses.values()]
+            for fake in fakes:
+                f = fake.transfer
 
-                    def marked(*a, _f=f):  # type: ignore[no-untyped-def]
-                        umask(MARK_BEGIN)
-                        out = _f(*a)
-                        umask(MARK_END)
-                        return out
+                def marked(*a, _f=f):  # type: ignore[no-untyped-def]
+                    umask(MARK_BEGIN)
+                    out = _f(*a)
+                    umask(MARK_END)
+                    return out
 
-                    setattr(chip, name, marked)
+                fake.transfer = marked
         before = _count_transfers(op)
         imu, mag, baro = reads
         if args.what == "read":
