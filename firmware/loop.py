@@ -117,8 +117,8 @@ class FlightLoop:
         self._vel_mode = False
         self._man_vel = float(params["MAN_VEL_MAX"])
         self._man_yaw_rate = float(params["MAN_YAW_RATE"])
-        self._health_now = [0] * 7
-        self._health_sent = [-1] * 7
+        self._health_now = [0] * 8
+        self._health_sent = [-1] * 8
         self.reject_count = 0
         self.last_result = Result.UNCHANGED
         params.subscribe(self._on_param)
@@ -303,6 +303,16 @@ class FlightLoop:
                     self.seq = (self.seq + 1) & 0xFFFF
                     out.write(spec[Kind.BARO], Kind.BARO, self.seq, b.timestamp_ns, b.device_id,
                               b.pressure_pa, b.temperature_c)
+        if hal.battery is not None:
+            bat = hal.battery.read()
+            if bat is not None:
+                ub = getattr(est, "update_battery", None)
+                if ub is not None:
+                    ub(bat)
+                if out is not None:
+                    self.seq = (self.seq + 1) & 0xFFFF
+                    out.write(spec[Kind.BATTERY], Kind.BATTERY, self.seq, bat.timestamp_ns,
+                              bat.voltage_v, bat.current_a, bat.remaining_frac)
         if hal.position is not None:
             f = hal.position.read()
             if f is not None:
@@ -395,13 +405,14 @@ class FlightLoop:
         h[3] = hal.position.health() if hal.position is not None else absent
         h[4] = hal.escs.health()
         h[5] = hal.servos.health() if hal.servos is not None else absent
-        h[6] = 0 if self.estimator.initialised else 1
+        h[6] = hal.battery.health() if hal.battery is not None else absent
+        h[7] = 0 if self.estimator.initialised else 1
         if h != self._health_sent or self.tick_count % self.rate_hz == 0:
             self._health_sent[:] = h
             self.seq = (self.seq + 1) & 0xFFFF
             self.out.write(  # type: ignore[union-attr]
                 self._spec[Kind.HEALTH], Kind.HEALTH, self.seq, now, h[0], h[1], h[2], h[3],
-                h[4], h[5], h[6], self.estimator.rejected & 0xFFFFFFFF)
+                h[4], h[5], h[6], h[7], self.estimator.rejected & 0xFFFFFFFF)
 
     def _telemetry(self, now: int, mode: int) -> None:
         st, sp, c, a = self.est, self.sp, self.ctrl, self.act

@@ -11,7 +11,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from hal.types import BaroSample, EscStatus, Health, ImuSample, MagSample, PositionSample
+from hal.types import (
+    BaroSample,
+    BatterySample,
+    EscStatus,
+    Health,
+    ImuSample,
+    MagSample,
+    PositionSample,
+)
 
 
 @runtime_checkable
@@ -42,6 +50,12 @@ class Barometer(Protocol):
 @runtime_checkable
 class PositionSource(Protocol):
     def read(self) -> PositionSample | None: ...
+    def health(self) -> Health: ...
+
+
+@runtime_checkable
+class BatteryMonitor(Protocol):
+    def read(self) -> BatterySample | None: ...
     def health(self) -> Health: ...
 
 
@@ -83,6 +97,7 @@ class Hal:
     escs: EscOutputs
     name: str = "unknown"
     extra: dict[str, object] = field(default_factory=dict)
+    battery: BatteryMonitor | None = None
 
     def safe_outputs(self) -> None:
         """Every output to its safe value: ESCs stopped, servos neutral."""

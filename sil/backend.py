@@ -17,8 +17,17 @@ from dataclasses import dataclass, field
 from firmware.airframe import Vehicle
 from firmware.errors import ConfigError
 from hal.interfaces import Hal
-from hal.types import BaroSample, EscStatus, Health, ImuSample, MagSample, PositionSample
+from hal.types import (
+    BaroSample,
+    BatterySample,
+    EscStatus,
+    Health,
+    ImuSample,
+    MagSample,
+    PositionSample,
+)
 from sil.actuators import EscModel, ServoModel
+from sil.battery import BatteryModel
 from sil.mcr_dynamics import McrDynamics
 from sil.sensors import (
     BaroModel,
@@ -42,6 +51,8 @@ class SilOptions:
     baro: BaroSpec = field(default_factory=BaroSpec)
     position: PositionSpec | None = field(default_factory=PositionSpec)
     ground: bool = False
+    # SIL realism switches (sil/sensor_effects.py EffectFlags names), e.g. {"vibration": True}
+    sensor_effects: tuple[tuple[str, bool], ...] = ()
     # simulated time at start (ns). Lockstep starts at 0; real-time SIL starts at the host's
     # monotonic clock so that loop, companion and logs share one time base, as on the board.
     start_ns: int = 0
@@ -98,6 +109,13 @@ class SimBaro(_Polled):
 
 class SimPosition(_Polled):
     def read(self) -> PositionSample | None:  # type: ignore[override]
+        s = self.fresh
+        self.fresh = None
+        return s
+
+
+class SimBattery(_Polled):
+    def read(self) -> BatterySample | None:  # type: ignore[override]
         s = self.fresh
         self.fresh = None
         return s
@@ -186,18 +204,22 @@ class SilBackend:
         lim = vehicle.fins.max_deflection_rad
         self.servo_models = [ServoModel(vehicle.servo, lim, self.h) for _ in range(2)]
         self.esc_models = [EscModel(vehicle.esc, vehicle.rotor.max_speed_rad_s) for _ in range(2)]
-        self._next = [opts.start_ns] * 4
+        self._next = [opts.start_ns] * 5
         self._period = [
             int(round(1e9 / opts.imu.rate_hz)),
             int(round(1e9 / opts.mag.rate_hz)),
             int(round(1e9 / opts.baro.rate_hz)),
             int(round(1e9 / opts.position.rate_hz)) if opts.position else 0,
+            100_000_000,  # battery monitor, 10 Hz
         ]
+        self.battery_model = BatteryModel(vehicle.rotor.torque_coeff_nm_per_rad_s2)
+        self._effects(opts, vehicle)
         self.held = False  # carried by the launcher: the body does not move
         self.imu = SimImu()
         self.mag = SimMag()
         self.baro = SimBaro()
         self.position = SimPosition()
+        self.battery = SimBattery()
         self.servos = SimServos(self.servo_models)
         self.escs = SimEscs(self.esc_models, self.model)
         self.hal = Hal(
@@ -209,6 +231,7 @@ class SilBackend:
             servos=self.servos,
             escs=self.escs,
             name="sil",
+            battery=self.battery,
         )
 
     def step(self) -> None:
@@ -242,17 +265,48 @@ class SilBackend:
         m.sf_x, m.sf_y, m.sf_z = m._gravity_body_neg()
         m.t_s += h
 
+    def _effects(self, opts: SilOptions, vehicle: Vehicle) -> None:
+        """Install the scenario's SIL realism effects (vibration, drift, motor-current field,
+        baro noise and prop-wash) on the sensor models."""
+        self.baro_disturbance = None
+        self.mag_current = False
+        if not opts.sensor_effects:
+            return
+        from sil.sensor_effects import BaroDisturbance, EffectFlags, make_imu_effect
+
+        flags = EffectFlags.from_mapping(dict(opts.sensor_effects))
+        eff = make_imu_effect(flags, opts.seed, opts.imu.rate_hz)
+        if eff is not None:
+            self.imu_model.effects.append(eff)
+        self.mag_current = flags.mag_motor_current
+        if flags.baro_noise or flags.baro_prop_wash:
+            self.baro_disturbance = BaroDisturbance(flags, opts.seed)
+
     def _sample(self) -> None:
         t = self.t_ns
         nxt, per = self._next, self._period
         if t >= nxt[0]:
             self.imu.fresh = self.imu_model.sample(t)
             nxt[0] += per[0]
+        if t >= nxt[4]:
+            bm = self.battery_model
+            bm.step((self.model.w1, self.model.w2), per[4] * 1e-9)
+            self.battery.fresh = bm.sample(t)
+            nxt[4] += per[4]
         if t >= nxt[1]:
+            if self.mag_current:
+                from sil.sensor_effects import motor_current_field
+
+                self.mag_model.extra = motor_current_field(self.battery_model.current_a)
             self.mag.fresh = self.mag_model.sample(t)
             nxt[1] += per[1]
         if t >= nxt[2]:
-            self.baro.fresh = self.baro_model.sample(t)
+            b = self.baro_model.sample(t)
+            if self.baro_disturbance is not None:
+                m = self.model
+                dp = self.baro_disturbance.sample(m.thrust(), per[2] * 1e-9)
+                b = BaroSample(b.timestamp_ns, b.device_id, b.pressure_pa + dp, b.temperature_c)
+            self.baro.fresh = b
             nxt[2] += per[2]
         pm = self.pos_model
         if pm is not None:

@@ -77,6 +77,10 @@ class Flight:
         self.seed = seed
         self.vehicle = vehicle or load_vehicle("mcr")
         self.params = params or default_table()
+        for name, value in scenario.params:  # the scenario's vehicle values, unless the
+            if name in self.params:  # caller changed that parameter already
+                if self.params[name] == self.params.definition(name).default:
+                    self.params.set(name, value)
         rate = int(self.params["LOOP_RATE_HZ"])
         noise = scenario.noise
         opts = SilOptions(
@@ -88,6 +92,7 @@ class Flight:
             baro=BaroSpec(noise=noise),
             position=PositionSpec(noise=noise),
             ground=scenario.ground,
+            sensor_effects=scenario.sensor_effects,
         )
         # the SIL HAL backend: the model behind simulated devices by default, or another
         # (e.g. sil.emulated: register-level chip emulators under the real drivers)

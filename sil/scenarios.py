@@ -46,6 +46,11 @@ class Scenario:
     # commands after release (or after start when hold_s = 0): (t_s, command name, p1..p4)
     script: tuple[tuple[float, str, float, float, float, float], ...] = ()
     kind: str = "hover"  # "hover" (attitude/altitude criteria) or "ground" (takeoff/land)
+    # SIL realism switches of sil/sensor_effects.py (vibration, bias_drift,
+    # mag_motor_current, baro_noise, baro_prop_wash)
+    sensor_effects: tuple[tuple[str, bool], ...] = ()
+    # parameter values the scenario's vehicle flies with (e.g. its calibration results)
+    params: tuple[tuple[str, float], ...] = ()
     extra: dict[str, object] = field(default_factory=dict)
 
 
@@ -62,6 +67,20 @@ SCENARIOS: dict[str, Scenario] = {
         description="MCR released at the paper's attitude (sec. 4), recovers and hovers",
         default_duration_s=15.0,
         roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
+    ),
+    "hover-recovery-vibration": Scenario(
+        name="hover-recovery-vibration",
+        description="hover-recovery with rotor vibration, bias drift, motor-current field, "
+                    "baro noise and prop-wash",
+        default_duration_s=15.0,
+        roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
+        sensor_effects=(("vibration", True), ("bias_drift", True),
+                        ("mag_motor_current", True), ("baro_noise", True),
+                        ("baro_prop_wash", True)),
+        # compass-motor calibration (estimators/calibration.py fit_mag_current) within 5 % of
+        # the simulated coefficients (sil/sensor_effects.py MAG_CURRENT_GAUSS_PER_A)
+        params=(("CAL_MAG_MOT_X", 0.0038), ("CAL_MAG_MOT_Y", -0.0021),
+                ("CAL_MAG_MOT_Z", 0.0057)),
     ),
     "hover": Scenario(
         name="hover",

@@ -180,14 +180,16 @@ class MagModel:
         self.rng = random.Random(seed * 7919 + 2)
         self.device_id = sim_device_id(2)
         self.hard_iron = (0.0, 0.0, 0.0)
+        self.extra = (0.0, 0.0, 0.0)  # additive body field, e.g. from the motor current
         self.latest: MagSample | None = None
 
     def sample(self, t_ns: int) -> MagSample:
         m, s = self.model, self.spec
         bx, by, bz = quat_rotate_inverse(m.qw, m.qx, m.qy, m.qz, s.field_n, s.field_e, s.field_d)
-        bx += self.hard_iron[0]
-        by += self.hard_iron[1]
-        bz += self.hard_iron[2]
+        hi, ex = self.hard_iron, self.extra
+        bx += hi[0] + ex[0]
+        by += hi[1] + ex[1]
+        bz += hi[2] + ex[2]
         if s.noise:
             g = self.rng.gauss
             bx += g(0.0, s.noise_gauss)

@@ -24,6 +24,7 @@ class Kind(IntEnum):
     EVENT = 6
     TIMING = 7
     HEALTH = 8  # HAL device health (hal.types.Health per role), on change and at 1 Hz
+    BATTERY = 9  # battery voltage, current, remaining charge (10 Hz)
     COMMAND = 32  # companion -> loop
     PARAM_SET = 33  # companion -> loop
 
@@ -93,8 +94,12 @@ SPECS: dict[Kind, RecordSpec] = {
     ),
     Kind.HEALTH: RecordSpec(
         Kind.HEALTH,
-        ("imu", "mag", "baro", "position", "escs", "servos", "estimator", "rejected"),
-        "BBBBBBBI",
+        ("imu", "mag", "baro", "position", "escs", "servos", "battery", "estimator",
+         "rejected"),
+        "BBBBBBBBI",
+    ),
+    Kind.BATTERY: RecordSpec(
+        Kind.BATTERY, ("voltage_v", "current_a", "remaining_frac"), "ddd"
     ),
     Kind.COMMAND: RecordSpec(
         Kind.COMMAND, ("command", "p1", "p2", "p3", "p4", "p5", "p6", "p7"), "H" + "d" * 7

@@ -66,3 +66,21 @@ def test_failing_flight_is_reported_failed():
     s = run_scenario("hover-recovery", 8.0, params=p)[0]
     assert not s["passed"]
     assert s["settle_time_s"]["yaw"] > 5.0
+
+
+def test_sil_realism_effects_switch_per_scenario():
+    """hover-recovery-vibration: rotor vibration, drift, motor-current field, baro noise and
+    prop-wash on; the vehicle (with its compass-motor calibration) still passes."""
+    s, flight = run_scenario("hover-recovery-vibration", 8.0, seed=2)
+    assert flight.backend.imu_model.effects  # the vibration / drift effect is installed
+    assert flight.backend.mag_current and flight.backend.baro_disturbance is not None
+    assert s["passed"], s
+    plain = Flight(get_scenario("hover-recovery"))
+    assert not plain.backend.imu_model.effects and plain.backend.baro_disturbance is None
+
+
+def test_battery_drains_under_hover_load():
+    s, flight = run_scenario("hover", 10.0)
+    bm = flight.backend.battery_model
+    assert 5.0 < bm.current_a < 9.0  # ~75 W of rotor + avionics power at ~12 V
+    assert 0.95 < bm.soc < 1.0 and 11.0 < bm.voltage_v < 12.6
