@@ -149,6 +149,8 @@ cp -r "$SRC/tests" "$ROOT/opt/mcr-check/tests"
 for d in tools systemd; do
     if [ -d "$SRC/$d" ]; then cp -r "$SRC/$d" "$ROOT/opt/mcr-check/$d"; fi
 done
+mkdir -p "$ROOT/opt/mcr-check/hal/boards"  # no __init__.py: the installed hal package wins
+cp "$SRC"/hal/boards/*.toml "$ROOT/opt/mcr-check/hal/boards/"
 cp "$SRC/pyproject.toml" "$ROOT/opt/mcr-check/pyproject.toml"
 # the board file a user would give `mcr install` (the example shipped in the source tree)
 cp "$SRC/hal/boards/overo-summit.toml" "$ROOT/opt/mcr-check/board.toml"
