@@ -337,6 +337,7 @@ def run_scenario(
     progress: bool = False,
     services: Sequence[Any] = (),
     trace: bool = False,
+    backend_factory: Callable[[Vehicle, SilOptions], Any] | None = None,
 ) -> tuple[dict[str, Any], Flight]:
     """Run a scenario to the end; returns (summary, flight)."""
     scenario = get_scenario(name)
@@ -346,7 +347,7 @@ def run_scenario(
     if physics_hz < 500:
         raise ScenarioError(f"physics rate must be >= 500 Hz, got {physics_hz}")
     flight = Flight(scenario, seed=seed, vehicle=vehicle, params=params, physics_hz=physics_hz,
-                    services=services)
+                    services=services, backend_factory=backend_factory)
     if trace:
         flight.trace = Trace()
     t0 = time.perf_counter()

@@ -23,6 +23,7 @@ import sys
 import tempfile
 from typing import Any
 
+from firmware.errors import McrError
 from firmware.rt.timing_stats import Histogram
 
 N_BINS = 20_000  # 1 us bins: 20 ms, as the loop's own histogram
@@ -37,6 +38,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", type=int, default=None, help="CPU for both (default: the last)")
     p.add_argument("--vehicle", default="mcr")
     p.add_argument("--no-cyclictest", action="store_true", help="measure the loop only")
+    p.add_argument("--flood", action="store_true",
+                   help="also alternate quiet and flooded blocks: 10,000 malformed and valid "
+                        "MAVLink datagrams/s at the companion (loopback), loop p99 compared")
+    p.add_argument("--flood-rate", type=float, default=10_000.0, help="datagrams/s")
 
 
 def _hist_summary(h: Histogram, period_us: int, max_us: float) -> dict[str, Any]:
@@ -103,7 +108,7 @@ def _run_cyclictest_block(exe: str, args: argparse.Namespace, cpu: int, seconds:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.rate <= 0 or args.duration <= 0 or args.block <= 0:
-        raise SystemExit("mcr: error: rate, duration and block must be > 0")
+        raise McrError("--rate, --duration and --block must be > 0")
     cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
     period_us = round(1e6 / args.rate)
     ct = None if args.no_cyclictest else shutil.which("cyclictest")
@@ -142,6 +147,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         result["cyclictest"] = c
         p99 = c["latency_us"]["p99"]
         result["ratio_p99"] = round(loop["latency_us"]["p99"] / p99, 3) if p99 else None
+    if args.flood:
+        from firmware.companion.mavlink.flood_bench import run_blocks
+
+        fl = run_blocks(blocks=n_blocks, block_s=block, rate_hz=args.flood_rate, cpu=cpu,
+                        loop_rate=args.rate)
+        fl.pop("per_block", None)
+        result["flood"] = fl  # p99_ratio: loop p99 with the flood / without, same run
         result["targets_met"] = {
             "ratio_p99<=1.5": result["ratio_p99"] is not None and result["ratio_p99"] <= 1.5,
             "loop.missed<=cyclictest.missed": loop["missed"] <= c["missed"],

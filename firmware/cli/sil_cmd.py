@@ -42,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
     p.add_argument("--physics-hz", type=int, default=500, help="physics rate, >= 500 Hz")
+    p.add_argument("--hal", choices=("sil", "emulated"), default="sil",
+                   help="sil: simulated devices; emulated: the board's real drivers on "
+                        "register-level chip emulators (HAL-in-the-loop)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--replay", type=Path, default=None, metavar="FILE.mcap",
                    help="feed a logged flight's sensor samples to the firmware and check that "
@@ -180,9 +183,14 @@ def run(args: argparse.Namespace) -> int:
     services = []
     if not args.no_log:
         services.append(_logger(args, params, vehicle.airframe if vehicle else "mcr"))
+    factory = None
+    if args.hal == "emulated":
+        from sil.emulated.backend import create_emulated_backend
+
+        factory = create_emulated_backend
     summary, _ = run_scenario(args.scenario, args.duration, seed=args.seed, vehicle=vehicle,
                               params=params, physics_hz=args.physics_hz, progress=progress,
-                              services=services)
+                              services=services, backend_factory=factory)
     print_result(summary)
     for svc in services:
         status = getattr(svc, "status", None)
