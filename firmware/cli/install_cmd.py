@@ -357,7 +357,10 @@ def install(
     prog = Path(os.path.realpath(program or installed_program()))
     if prog == layout.program:
         raise InstallError(f"{prog} is the link being installed; run this installation's own mcr")
+    if layout.program.exists() and not layout.program.is_symlink():
+        raise InstallError(f"{layout.rel(layout.program)} exists and is not a link: not replaced")
     params = default_params()
+    dropins = device_dropins(board, board_file.stem)  # may refuse a device path: before writing
     live = layout.root == Path("/")
     is_root = os.geteuid() == 0
     report = Report()
@@ -400,7 +403,6 @@ def install(
             os.chown(layout.params, *ids)
         report.add(f"installed {layout.rel(layout.params)} (defaults)")
 
-    dropins = device_dropins(board, board_file.stem)
     for rel in files:
         if rel in dropins:
             continue  # generated for this board below, not the shipped example's
@@ -410,7 +412,7 @@ def install(
         report.add("  (DeviceAllow= for the devices of this board file)")
 
     layout.program.parent.mkdir(parents=True, exist_ok=True)
-    if layout.program.is_symlink() or layout.program.exists():
+    if layout.program.is_symlink():
         layout.program.unlink()
     os.symlink(prog, layout.program)
     manifest["links"] = [layout.rel(layout.program)]

@@ -271,6 +271,16 @@ def test_shipped_board_is_installed_by_name(root, units):
     assert (root / "etc/mcr/board.toml").read_bytes() == shipped
 
 
+def test_a_foreign_mcr_in_usr_local_bin_is_not_replaced(root, board, units):
+    foreign = root / "usr/local/bin/mcr"
+    foreign.parent.mkdir(parents=True)
+    foreign.write_text("#!/bin/sh\n")
+    with pytest.raises(InstallError, match="not a link"):
+        install(board, root=root, units=units)
+    assert foreign.read_text() == "#!/bin/sh\n"
+    assert not (root / "etc").exists()
+
+
 def test_missing_units_are_refused_before_anything_is_written(root, board, tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
