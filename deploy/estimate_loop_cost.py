@@ -94,10 +94,11 @@ def run_counted(
         raise EstimateError(f"{' '.join(cmd[:1])} workload failed: {proc.stderr.strip()[-400:]}")
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     w = parse_windows(log)
-    if len(w) != ticks + empty:
-        raise EstimateError(f"expected {ticks + empty} windows, got {len(w)}")
-    marks = statistics.median(w[ticks:])
-    return [c - marks for c in w[:ticks]], info | {"marks_insn": marks}
+    n = info["windows"]
+    if len(w) != n + empty:
+        raise EstimateError(f"expected {n + empty} windows, got {len(w)}")
+    marks = statistics.median(w[n:])
+    return [c - marks for c in w[:n]], info | {"marks_insn": marks}
 
 
 def dist(xs: list[float]) -> dict[str, float]:
@@ -198,6 +199,28 @@ def estimate(args: argparse.Namespace) -> dict:
             arm_log,
             wl,
         )
+        comp_log = Path(tmp) / "companion.log"
+        comp, comp_info = run_counted(
+            [
+                qemu_arm,
+                "-L",
+                str(root),
+                "-E",
+                "LD_LIBRARY_PATH=" + ":".join(alt_dirs),
+                "-plugin",
+                str(plugin),
+                "-d",
+                "plugin",
+                "-D",
+                str(comp_log),
+                str(py_arm),
+            ],
+            base_env | {"PYTHONPATH": str(venv_site)},
+            ticks,
+            empty,
+            comp_log,
+            [*wl, "--measure", "companion"],
+        )
         # host interpreter: the one running this script, with the source tree and its packages
         host_path = os.pathsep.join([str(SRC), *site.getsitepackages()])
         real_py = os.path.realpath(sys.executable)
@@ -270,14 +293,23 @@ def estimate(args: argparse.Namespace) -> dict:
             "period_fraction_mean": round(board_us(arm_d["mean"], cpi) / period_us, 3),
         }
     pess = board["pessimistic"]
-    fits = pess["period_fraction_p99"] <= 0.5
+    # the companion (MCAP logger draining the ring) on the same single core, per loop tick
+    comp_per_tick = statistics.fmean(comp) / comp_info["pump_every"]
+    for b in board.values():
+        b["companion_us_per_tick"] = round(board_us(comp_per_tick, b["cpi"]), 1)
+        b["cpu_load_rt_plus_companion"] = round(
+            board_us(arm_d["mean"] + comp_per_tick, b["cpi"]) / period_us, 3
+        )
+    fits = pess["period_fraction_p99"] <= 0.5 and pess["cpu_load_rt_plus_companion"] <= 0.7
     fits_at_all = pess["tick_us"]["max"] < period_us
     verdict = (
-        f"500 Hz: tick p99 {board['nominal']['tick_us']['p99']:.0f} us nominal, "
+        f"{args.rate_hz:g} Hz: tick p99 {board['nominal']['tick_us']['p99']:.0f} us nominal, "
         f"{pess['tick_us']['p99']:.0f} us pessimistic (max {pess['tick_us']['max']:.0f} us) "
-        f"of a {period_us:.0f} us period -> "
+        f"of a {period_us:.0f} us period; CPU load with the companion "
+        f"{board['nominal']['cpu_load_rt_plus_companion']:.0%} nominal, "
+        f"{pess['cpu_load_rt_plus_companion']:.0%} pessimistic -> "
         + (
-            "fits with margin (pessimistic p99 <= 50% of the period)"
+            "fits with margin (pessimistic p99 <= 50% of the period, load <= 70%)"
             if fits
             else "fits without margin"
             if fits_at_all
@@ -294,6 +326,8 @@ def estimate(args: argparse.Namespace) -> dict:
         "arm_insn_per_tick": {k: round(v) for k, v in arm_d.items()},
         "x86_64_insn_per_tick": {k: round(v) for k, v in x86_d.items()},
         "arm_tick_classes": classes,
+        "arm_companion_insn_per_poll": {k: round(v) for k, v in dist(comp).items()},
+        "companion_pump_every_ticks": comp_info["pump_every"],
         "arm_over_x86_insn": round(arm_d["mean"] / x86_d["mean"], 3),
         "host_native_us_per_tick_p50": round(host_ns / 1000.0, 2),
         "host_bench_loop_step_us": bench,  # `mcr bench loop --json` on the host, for comparison

@@ -39,13 +39,39 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--ticks", type=int, default=500, help="measured ticks")
     ap.add_argument("--empty", type=int, default=200, help="empty marker windows")
+    ap.add_argument(
+        "--measure",
+        choices=("tick", "companion"),
+        default="tick",
+        help="mark each FlightLoop.tick() (RT process), or each companion pump poll with the "
+        "MCAP logger draining the ring (the companion process, every pump_every ticks)",
+    )
     args = ap.parse_args(argv)
 
     from sil.runner import Flight
     from sil.scenarios import get_scenario
 
-    flight = Flight(get_scenario(args.scenario), seed=0)
+    services = []
+    if args.measure == "companion":
+        import tempfile
+
+        from firmware.companion.logger import McapLogger
+        from firmware.param_defs import default_table
+
+        p = default_table()
+        services.append(
+            McapLogger(
+                tempfile.mkdtemp(prefix="mcr-workload-"),
+                params=p,
+                flush_interval_s=p["LOG_FLUSH_MS"] / 1000.0,
+                retry_interval_s=p["LOG_RETRY_MS"] / 1000.0,
+                backlog_limit_bytes=int(p["LOG_BACKLOG_KB"]) * 1024,
+                pose_rate_hz=float(p["LOG_POSE_HZ"]),
+            )
+        )
+    flight = Flight(get_scenario(args.scenario), seed=0, services=services)
     loop = flight.loop
+    pump = flight.pump
     while flight.t_s < args.warmup_s:
         flight.step()
 
@@ -53,30 +79,49 @@ def main(argv: list[str] | None = None) -> int:
     tick = loop.tick
     old = umask(0o022)
     wall = array("q", bytes(8 * args.ticks))  # preallocated: nothing grows inside the loop
-    # Flight.step() with the tick marked (same order: physics, script, tick, evaluation)
+    # Flight.step() with the tick (or the pump) marked: physics, script, tick, pump, evaluation
     be = flight.backend
     script = flight._script
+    every = flight.pump_every
+    windows = 0
     for i in range(args.ticks):
         be.step()
         now = be.t_ns
         while script and now >= script[0][0]:
             script.pop(0)[1]()
-        t0 = time.perf_counter_ns()
-        umask(MARK_BEGIN)
-        tick()
-        umask(MARK_END)
-        wall[i] = time.perf_counter_ns() - t0
+        if pump is None:
+            t0 = time.perf_counter_ns()
+            umask(MARK_BEGIN)
+            tick()
+            umask(MARK_END)
+            wall[i] = time.perf_counter_ns() - t0
+            windows += 1
+        else:
+            tick()
+            if loop.tick_count % every == 0:
+                t0 = time.perf_counter_ns()
+                umask(MARK_BEGIN)
+                pump.poll(now)
+                umask(MARK_END)
+                wall[windows] = time.perf_counter_ns() - t0
+                windows += 1
         flight._evaluate()
     for _ in range(args.empty):
         umask(MARK_BEGIN)
         umask(MARK_END)
     umask(old)
+    for svc in services:
+        svc.close()
+    wall = wall[:windows]
     print(
         json.dumps(
             {
                 "ticks": args.ticks,
-                "wall_ns_per_tick": sum(wall) / args.ticks,
-                "wall_ns_p50": sorted(wall)[args.ticks // 2],
+                "measure": args.measure,
+                "windows": windows,
+                "pump_every": every,
+                "wall_ns_per_tick": sum(wall) / windows,
+                "wall_ns_p50": sorted(wall)[windows // 2],
                 "machine": platform.machine(),
                 "python": platform.python_version(),
                 "implementation": sys.implementation.name,
