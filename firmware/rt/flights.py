@@ -34,9 +34,10 @@ def make_params(rate_hz: int) -> Any:
 class SilFlight:
     """One period: physics + sensors (``backend.step()``), then the firmware (``loop.tick()``).
 
-    With ``fly`` the vehicle is held by the launcher, armed at 0.3 s, told to take off at
-    0.35 s and released at 0.5 s (simulated time), as the lockstep hover scenarios do - so the
-    controller and allocation run every tick (the timing benchmark's "full work").
+    With ``fly`` the vehicle is held by the launcher, armed at 1.7 s (pre-arm checks pass once
+    the estimator has initialised and calibrated the gyro, 1.5 s after boot), told to take
+    off at 1.8 s and released at 2.0 s (simulated time), as the lockstep hover scenarios do -
+    so the controller and allocation run every tick (the timing benchmark's "full work").
     """
 
     __slots__ = ("backend", "loop", "hal", "_script", "_release_ns", "_t0")
@@ -51,10 +52,12 @@ class SilFlight:
         self._release_ns = -1
         self._t0 = backend.t_ns
         if fly:
+            # held still by the launcher while the estimator initialises and calibrates the
+            # gyro (ready 1.5 s after boot); armed with the pre-arm checks, not forced
             backend.held = True
-            self._release_ns = 500_000_000
-            self._script = [(300_000_000, int(CommandId.ARM)),
-                            (350_000_000, int(CommandId.TAKEOFF))]
+            self._release_ns = 2_000_000_000
+            self._script = [(1_700_000_000, int(CommandId.ARM)),
+                            (1_800_000_000, int(CommandId.TAKEOFF))]
 
     def step(self) -> None:
         be = self.backend
@@ -62,7 +65,7 @@ class SilFlight:
         if self._release_ns >= 0:
             now = be.t_ns - self._t0
             while self._script and now >= self._script[0][0]:
-                self.loop.command(self._script.pop(0)[1], 1.0)
+                self.loop.command(self._script.pop(0)[1])
             if now >= self._release_ns:
                 be.held = False
                 self._release_ns = -1

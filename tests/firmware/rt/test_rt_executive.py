@@ -28,7 +28,7 @@ def _executive(shm_dir, name: str) -> Executive:  # type: ignore[no-untyped-def]
 
 def test_10000_ticks_allocate_nothing(shm_dir) -> None:  # type: ignore[no-untyped-def]
     ex = _executive(shm_dir, "alloc")
-    ex.warm_up(1200)  # through arm (0.3 s), take-off (0.35 s) and release (0.5 s)
+    ex.warm_up(4400)  # through arm (1.7 s), take-off (1.8 s) and release (2.0 s)
     sched.freeze_gc()
     try:
         ex.run_ticks(1000)  # paced warm-up: the loop has flown 0.5 s free
@@ -48,11 +48,11 @@ def test_10000_ticks_allocate_nothing(shm_dir) -> None:  # type: ignore[no-untyp
 def test_status_block_heartbeat_mirror_and_timing_records(shm_dir) -> None:  # type: ignore[no-untyped-def]
     ex = _executive(shm_dir, "hb")
     reader = RingReader(memoryview(ex.end._maps[0]))
-    ex.warm_up(1100)
+    ex.warm_up(3700)
     ex.run_ticks(400)
     st = shm.attach_status("hb", shm_dir).read()
     assert st.state == shm.LoopState.RUNNING
-    assert st.tick == 1500 and st.armed == 1
+    assert st.tick == 4100 and st.armed == 1
     assert st.motors[0] > 0.0 and st.motors[1] > 0.0  # flying: the mirror shows throttle
     timing = []
     while (data := reader.read()) is not None:
