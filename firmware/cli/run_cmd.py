@@ -84,7 +84,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="SIL: arm, take off and hover by itself (benchmarks, tests)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many s")
     p.add_argument("--timing-hz", type=float, default=10.0, help="TIMING record rate")
-    p.add_argument("--warmup", type=int, default=200, help="unpaced warm-up ticks")
+    p.add_argument("--warmup", type=int, default=1100,
+                   help="unpaced warm-up ticks (SIL --fly: past the 2 s launcher hold)")
     p.add_argument("--stats-json", default=None, help="write the timing summary here at exit")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_rt)
@@ -123,7 +124,7 @@ def executive_config(args: argparse.Namespace) -> ExecutiveConfig:
         shm_dir=args.shm_dir,
         duration_s=getattr(args, "duration", None),
         timing_hz=getattr(args, "timing_hz", 10.0),
-        warmup_ticks=getattr(args, "warmup", 200),
+        warmup_ticks=getattr(args, "warmup", 1100),
         stats_path=getattr(args, "stats_json", None),
         quiet=getattr(args, "quiet", False),
     )
