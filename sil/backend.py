@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from firmware.airframe import Vehicle
 from firmware.errors import ConfigError
@@ -74,7 +75,7 @@ class _Polled:
     __slots__ = ("fresh", "healthy")
 
     def __init__(self) -> None:
-        self.fresh = None
+        self.fresh: Any = None  # the newest sample not yet read
         self.healthy = Health.OK
 
     def read(self):  # type: ignore[no-untyped-def]

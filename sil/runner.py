@@ -9,6 +9,7 @@ Same seed, same bytes: all randomness is seeded and nothing depends on wall time
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -126,7 +127,7 @@ class Flight:
         for t_s, name, p1, p2, p3, p4 in scenario.script:
             cmd = CommandId[name]
             self._script.append((self.release_ns + int(round(t_s * 1e9)),
-                                 lambda c=cmd, a=(p1, p2, p3, p4): self.loop.command(c, *a)))
+                                 functools.partial(self.loop.command, cmd, p1, p2, p3, p4)))
         self._script.sort(key=lambda e: e[0])
         self.ground = GroundStats() if scenario.kind == "ground" else None
 

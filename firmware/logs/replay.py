@@ -269,8 +269,9 @@ def replay(path: str, vehicle_name: str | None = None) -> ReplayResult:
             if cmd in setpoint_cmds and got == 0:
                 t = tick.telemetry
                 sp = loop.sp
-                sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad = (  # type: ignore[attr-defined]
-                    t[idx["sp_n_m"]], t[idx["sp_e_m"]], t[idx["sp_d_m"]], t[idx["sp_yaw_rad"]])
+                sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad = (
+                    float(t[idx["sp_n_m"]]), float(t[idx["sp_e_m"]]),  # type: ignore[arg-type]
+                    float(t[idx["sp_d_m"]]), float(t[idx["sp_yaw_rad"]]))  # type: ignore[arg-type]
             res.commands_replayed += 1
         for pi in tick.params:
             name = params.by_index(pi).name
