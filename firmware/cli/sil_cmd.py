@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from firmware.errors import McrError, ScenarioError
@@ -98,16 +96,12 @@ def _params(overrides: list[tuple[str, str]]):  # type: ignore[no-untyped-def]
 
 def write_json_atomic(path: Path, data: object) -> None:
     """Write JSON via a temporary file + rename, so a reader never sees half a file."""
+    from firmware.atomic_file import write_atomic
+
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        write_atomic(path, (json.dumps(data, indent=2) + "\n").encode())
     except OSError as exc:
         raise McrError(f"cannot write summary {path}: {exc.strerror}") from None
 

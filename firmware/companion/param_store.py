@@ -21,11 +21,11 @@ reported, the rest is used.
 
 from __future__ import annotations
 
-import os
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from firmware.atomic_file import write_atomic
 from firmware.errors import ParamError
 from firmware.params import ParamFlag, ParamTable
 
@@ -55,22 +55,7 @@ def save(path: Path, table: ParamTable) -> None:
     """Write the persistent parameters atomically (temp file, fsync, rename, fsync dir)."""
     data = encode(table)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    try:
-        view = memoryview(data)
-        while view:
-            n = os.write(fd, view)
-            view = view[n:]
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
+    write_atomic(path, data, 0o644)
 
 
 def decode(data: bytes, table: ParamTable) -> LoadResult:

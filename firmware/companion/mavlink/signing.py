@@ -31,6 +31,7 @@ from pathlib import Path
 
 from pymavlink.generator.mavcrc import x25crc
 
+from firmware.atomic_file import write_atomic
 from firmware.errors import ConfigError
 
 from .framing import SIGNATURE_LEN, Frame
@@ -55,24 +56,6 @@ class Verdict(IntEnum):
 def wall_timestamp() -> int:
     """The signing timestamp of the wall clock (0 when the clock is before 2015)."""
     return max(0, int((time.time() - EPOCH_2015_S) * TS_PER_S))
-
-
-def _write_atomic(path: Path, data: bytes, mode: int) -> None:
-    """Write ``data`` to ``path`` via a temporary file, fsync, rename, fsync of the directory."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, mode)
-    try:
-        os.fchmod(fd, mode)
-        os.write(fd, data)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
 
 
 @dataclass(slots=True)
@@ -145,7 +128,7 @@ class Signing:
         """Persist the local timestamp (atomic)."""
         if self._ts_path is None or self._key is None:
             return
-        _write_atomic(self._ts_path, _TS.pack(self.timestamp), 0o600)
+        write_atomic(self._ts_path, _TS.pack(self.timestamp), 0o600)
         self._saved_ts = self.timestamp
         self._last_save_mono = time.monotonic()
 
@@ -172,7 +155,7 @@ class Signing:
             self._key_path.unlink(missing_ok=True)
             self._streams.clear()
             return
-        _write_atomic(self._key_path, bytes(key), 0o600)
+        write_atomic(self._key_path, bytes(key), 0o600)
         self._key = bytes(key)
         self._streams.clear()
         self.timestamp = max(self.timestamp, int(initial_timestamp))
