@@ -117,6 +117,7 @@ class FlightLoop:
         self._vel_mode = False
         self._man_vel = float(params["MAN_VEL_MAX"])
         self._man_yaw_rate = float(params["MAN_YAW_RATE"])
+        self._health_div = max(1, self.rate_hz // 20)
         self._health_now = [0] * 8
         self._health_sent = [-1] * 8
         self.reject_count = 0
@@ -363,7 +364,8 @@ class FlightLoop:
                 hal.servos.write(sv)
         if out is not None:
             self._telemetry(now, int(mode))
-            self._health(now)
+            if self.tick_count % self._health_div == 0:
+                self._health(now)
         self.tick_count += 1
 
     def _advance_velocity_setpoint(self) -> None:
@@ -395,7 +397,7 @@ class FlightLoop:
             self._event(now, Event.MODE, 0, float(self.modes.mode))
 
     def _health(self, now: int) -> None:
-        """HEALTH record when any device's health changes, and at 1 Hz."""
+        """HEALTH record when any device's health changes (checked at 20 Hz), and at 1 Hz."""
         hal = self.hal
         absent = Health.ABSENT
         h = self._health_now
@@ -407,7 +409,7 @@ class FlightLoop:
         h[5] = hal.servos.health() if hal.servos is not None else absent
         h[6] = hal.battery.health() if hal.battery is not None else absent
         h[7] = 0 if self.estimator.initialised else 1
-        if h != self._health_sent or self.tick_count % self.rate_hz == 0:
+        if h != self._health_sent or self.tick_count % (self._health_div * 20) == 0:
             self._health_sent[:] = h
             self.seq = (self.seq + 1) & 0xFFFF
             self.out.write(  # type: ignore[union-attr]

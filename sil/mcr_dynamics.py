@@ -145,8 +145,35 @@ class McrDynamics:
         lr = self.lr
         # relative air at the fins (r_fin = (0, 0, lr) FRD): wash +z_B minus fin velocity
         az_ = vh - wb
-        fpx, fpz = self._fin(-(ub + q * lr), az_, self.d_pitch)
-        fry, frz = self._fin(-(vb - p * lr), az_, -self.d_roll)
+        # the two aileron pairs, inlined (see _fin for the model; 8 calls per RK4 step)
+        half_s, a, st, cd0, kk = self.half_rho * self.fin_s, self.fin_a, self.fin_stall, \
+            self.fin_cd0, self.fin_k
+        ux = -(ub + q * lr)
+        v2 = ux * ux + az_ * az_
+        if v2 > 1e-9:
+            al = self.d_pitch + atan2(ux, az_)
+            if -st <= al <= st:
+                cl = a * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt(v2)
+                fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
+            else:
+                fpx, fpz = self._fin(ux, az_, self.d_pitch)
+        else:
+            fpx = fpz = 0.0
+        uy = -(vb - p * lr)
+        v2 = uy * uy + az_ * az_
+        if v2 > 1e-9:
+            al = atan2(uy, az_) - self.d_roll
+            if -st <= al <= st:
+                cl = a * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt(v2)
+                fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
+            else:
+                fry, frz = self._fin(uy, az_, -self.d_roll)
+        else:
+            fry = frz = 0.0
         # fuselage drag
         vmag = sqrt(ub * ub + vb * vb + wb * wb)
         kd = self.half_rho * vmag

@@ -98,6 +98,14 @@ class NormalStream:
         self._i = i + 1
         return self._buf[i]
 
+    def take6(self) -> list[float]:
+        """Six deviates at once (the same sequence as six calls)."""
+        i = self._i
+        if i + 6 > self._n:
+            return [self() for _ in range(6)]
+        self._i = i + 6
+        return self._buf[i:i + 6]
+
 
 def _quantize(v: float, lsb: float, limit: float) -> float:
     if v > limit:
@@ -136,22 +144,24 @@ class ImuModel:
         gb, ab = self.gb, self.ab
         if self.gw:
             gw, aw = self.gw, self.aw
-            gb[0] += gw * n()
-            gb[1] += gw * n()
-            gb[2] += gw * n()
-            ab[0] += aw * n()
-            ab[1] += aw * n()
-            ab[2] += aw * n()
+            w = n.take6()
+            gb[0] += gw * w[0]
+            gb[1] += gw * w[1]
+            gb[2] += gw * w[2]
+            ab[0] += aw * w[3]
+            ab[1] += aw * w[4]
+            ab[2] += aw * w[5]
         gx, gy, gz = m.p + gb[0], m.q + gb[1], m.r + gb[2]
         ax, ay, az = m.sf_x + ab[0], m.sf_y + ab[1], m.sf_z + ab[2]
         if self.gn:
             gn, an = self.gn, self.an
-            gx += gn * n()
-            gy += gn * n()
-            gz += gn * n()
-            ax += an * n()
-            ay += an * n()
-            az += an * n()
+            w = n.take6()
+            gx += gn * w[0]
+            gy += gn * w[1]
+            gz += gn * w[2]
+            ax += an * w[3]
+            ay += an * w[4]
+            az += an * w[5]
         for eff in self.effects:
             dgx, dgy, dgz, dax, day, daz = eff(m, t_ns)
             gx += dgx
@@ -161,12 +171,14 @@ class ImuModel:
             ay += day
             az += daz
         gl, gr, al, ar = s.gyro_lsb, s.gyro_range, s.accel_lsb, s.accel_range
-        sample = ImuSample(
-            t_ns, self.device_id,
-            _quantize(gx, gl, gr), _quantize(gy, gl, gr), _quantize(gz, gl, gr),
-            _quantize(ax, al, ar), _quantize(ay, al, ar), _quantize(az, al, ar),
-            25.0,
-        )
+        # quantise to the LSB, saturate at full scale (inline _quantize: hot path)
+        gx = round((gr if gx > gr else (-gr if gx < -gr else gx)) / gl) * gl
+        gy = round((gr if gy > gr else (-gr if gy < -gr else gy)) / gl) * gl
+        gz = round((gr if gz > gr else (-gr if gz < -gr else gz)) / gl) * gl
+        ax = round((ar if ax > ar else (-ar if ax < -ar else ax)) / al) * al
+        ay = round((ar if ay > ar else (-ar if ay < -ar else ay)) / al) * al
+        az = round((ar if az > ar else (-ar if az < -ar else az)) / al) * al
+        sample = ImuSample(t_ns, self.device_id, gx, gy, gz, ax, ay, az, 25.0)
         self.latest = sample
         return sample
 

@@ -1,10 +1,12 @@
 """``mcr bench sil``: real-time factor of a lockstep SIL flight, everything the default run
-does switched on (sensor noise, records to the rings). Target >= 30x on one core."""
+does switched on (sensor noise, records to the rings, the full-rate MCAP log written by the
+companion pump inline). Target >= 30x on one core. ``--no-log`` measures without the log."""
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 from typing import Any
 
 
@@ -13,6 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="simulated seconds")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeat", type=int, default=1, help="runs; the best is reported")
+    p.add_argument("--no-log", action="store_true", help="without the MCAP log")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -27,11 +30,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         return runner(args)
     if not args.duration > 0:
         raise ScenarioError("--duration must be > 0")
+    import tempfile
+
+    from firmware.companion.logger import McapLogger
+    from firmware.param_defs import default_table
+
     best = None
     for _ in range(max(1, args.repeat)):
-        t0, c0 = time.perf_counter(), time.process_time()
-        summary, flight = run_scenario(args.scenario, args.duration, seed=args.seed)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        with tempfile.TemporaryDirectory(prefix="mcr-bench-sil-") as tmp:
+            params = default_table()
+            services = [] if args.no_log else [McapLogger(tmp, params=params)]
+            t0, c0 = time.perf_counter(), time.process_time()
+            summary, flight = run_scenario(args.scenario, args.duration, seed=args.seed,
+                                           params=params, services=services)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            log_bytes = sum(f.stat().st_size for f in Path(tmp).glob("*.mcap"))
         simulated = args.duration + flight.scenario.hold_s
         rtf = simulated / wall
         if best is None or rtf > best["real_time_factor"]:
@@ -46,6 +59,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "physics_hz": flight.backend.options.physics_hz,
                 "loop_hz": flight.loop.rate_hz,
                 "passed": summary["passed"],
+                "log": not args.no_log,
+                "log_mb_per_min": round(log_bytes / 1e6 / (simulated / 60.0), 2),
             }
     assert best is not None
     return best
