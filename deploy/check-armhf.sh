@@ -146,7 +146,7 @@ cp "$WHEEL" "$ROOT/opt/mcr-check/"
 # The tests run against the installed wheel, from a directory without the source packages.
 cp -r "$SRC/tests" "$ROOT/opt/mcr-check/tests"
 # test helpers and the repository files some tests read (not part of the wheel)
-for d in tools systemd; do
+for d in tools systemd deploy; do
     if [ -d "$SRC/$d" ]; then cp -r "$SRC/$d" "$ROOT/opt/mcr-check/$d"; fi
 done
 mkdir -p "$ROOT/opt/mcr-check/hal/boards"  # no __init__.py: the installed hal package wins
