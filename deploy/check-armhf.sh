@@ -60,6 +60,7 @@ local missing=()
 command -v debootstrap >/dev/null || missing+=(debootstrap)
 command -v qemu-arm-static >/dev/null || missing+=(qemu-user-static)
 command -v update-binfmts >/dev/null || missing+=(binfmt-support)
+python3 -m pip --version >/dev/null 2>&1 || missing+=(python3-pip)  # builds the wheel
 if [ ${#missing[@]} -gt 0 ]; then
     command -v apt-get >/dev/null \
         || cannot "missing ${missing[*]} and no apt-get to install them (Debian packages)"
