@@ -1,19 +1,19 @@
 #!/usr/bin/env bash
 # Emulated-board check: install the project on Debian bookworm armhf (the board's OS) the way
-# docs/deploy.md tells a user to, then inside it run the unit tests, a staged `mcr install`,
-# and a 10 s lockstep SIL hover-recovery flight whose summary is printed; all under
-# qemu-user-static.
+# docs/deploy.md tells a user to, then inside it run the unit tests, `mcr install` (the root
+# is the board) with uninstall, and a 10 s lockstep SIL hover-recovery flight whose summary is
+# printed; all under qemu-user-static.
 #
 #   deploy/check-armhf.sh [--rebuild] [--tests 'PYTEST ARGS'] [--no-tests] [--no-flight]
 #
 # Needs root and, from Debian's packages, debootstrap, qemu-user-static and binfmt-support
 # (installed with apt-get when missing). The armhf root (debootstrap --foreign, second stage
-# under qemu, Debian's python3-* packages; about 4-5 min) is cached in $MCR_ARMHF_CACHE
+# under qemu, Debian's python3-* packages; about 6 min) is cached in $MCR_ARMHF_CACHE
 # (default /var/cache/mcr-armhf) and rebuilt when absent or with --rebuild; a change of the
 # Debian package list is applied with apt inside the cached root. Each run installs the
 # project afresh into a new venv.
 #
-# Exit status: 0 check passed; 1 check failed (install, tests, staged install or flight);
+# Exit status: 0 check passed; 1 check failed (install, tests, mcr install or flight);
 # 2 cannot run on this machine (the missing piece is named on one line).
 set -euo pipefail
 
@@ -33,7 +33,7 @@ DEBS=(python3 python3-venv python3-pip ca-certificates systemd
       python3-pytest python3-hypothesis python3-sympy python3-matplotlib)
 # Left out under emulation, and said so in the output: tests of wall-clock real-time behaviour
 # (deadlines, 0.2 s stall detection, SIGSTOP/SIGKILL timing, real-time SIL with a ground
-# station). qemu runs the code 5-10x slower than this host, so they measure the emulator.
+# station). qemu runs the code about 10x slower than this host, so they measure the emulator.
 RT_TESTS=(tests/firmware/rt/test_rt_companion_stall.py tests/firmware/rt/test_rt_realtime_sil.py
           tests/firmware/rt/test_rt_safe_outputs.py
           tests/firmware/companion/mavlink/test_mavlink_realtime_sil.py)
