@@ -37,7 +37,7 @@ DEBS=(python3 python3-venv python3-pip ca-certificates systemd
 RT_TESTS=(tests/firmware/rt/test_rt_companion_stall.py tests/firmware/rt/test_rt_realtime_sil.py
           tests/firmware/rt/test_rt_safe_outputs.py
           tests/firmware/companion/mavlink/test_mavlink_realtime_sil.py)
-PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -q -p no:cacheprovider --continue-on-collection-errors $(printf -- '--ignore=%s ' "${RT_TESTS[@]}")"}
+PYTEST_ARGS=${MCR_ARMHF_PYTEST_ARGS:-"tests -rs -p no:cacheprovider --continue-on-collection-errors $(printf -- '--ignore=%s ' "${RT_TESTS[@]}")"}
 REBUILD=0 RUN_TESTS=1 RUN_FLIGHT=1
 
 while [ $# -gt 0 ]; do
