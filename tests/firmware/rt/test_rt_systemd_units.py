@@ -101,7 +101,7 @@ def test_systemd_analyze_verify(tmp_path) -> None:  # type: ignore[no-untyped-de
             dst.write_text(p.read_text().replace("/usr/local/bin/mcr", str(mcr)))
     names = [str(tmp_path / n) for n in ("mcr-flight.service", "mcr-companion.service",
                                          "mcr.target")]
-    r = subprocess.run([analyze, "verify", *names], capture_output=True, text=True,
+    r = subprocess.run([analyze, "verify", "--man=no", *names], capture_output=True, text=True,
                        timeout=120)
     ours = [ln for ln in (r.stdout + r.stderr).splitlines() if "mcr" in ln]
     assert r.returncode == 0 and not ours, r.stdout + r.stderr
