@@ -16,42 +16,27 @@ from collections.abc import Sequence
 from firmware.airframe import Vehicle
 from firmware.errors import ConfigError
 from hal.interfaces import Hal
-from hal.types import EscStatus, Health
+from hal.types import EscStatus
 from sil.actuators import EscModel
-from sil.backend import SilOptions, SimBaro, SimClock, SimImu, SimMag, SimPosition
+from sil.backend import SilOptions, SimBaro, SimClock, SimEscs, SimImu, SimMag, SimPosition
 from sil.quadrotor_dynamics import QuadrotorDynamics
 from sil.sensors import BaroModel, ImuModel, MagModel, PositionModel
 
 
-class QuadSimEscs:
-    """Four ESCs (throttle 0..1), ESC telemetry from the model's rotor speeds."""
-
-    __slots__ = ("models", "model", "armed")
+class QuadSimEscs(SimEscs):
+    """Four ESCs (channels 0-3 = motors 1-4 of the X frame); the MCR's ESC bank with the
+    quadrotor's rotor speeds in the telemetry."""
 
     def __init__(self, models: list[EscModel], dyn: QuadrotorDynamics) -> None:
-        self.models = models
-        self.model = dyn
-        self.armed = False
-
-    def write(self, throttle: Sequence[float], armed: bool) -> None:
-        self.armed = armed
-        for model, t in zip(self.models, throttle, strict=False):
-            model.command(t, armed)
-
-    def safe(self) -> None:
-        self.armed = False
-        for model in self.models:
-            model.command(0.0, False)
+        super().__init__(models, dyn)  # type: ignore[arg-type]
 
     def status(self) -> Sequence[EscStatus]:
         d = self.model
         t = int(d.t_s * 1e9)
         to_rpm = 60.0 / (2.0 * math.pi)
         # battery sag is not modelled: the nominal 3S voltage is reported
-        return tuple(EscStatus(t, i, d.x[13 + i] * to_rpm, 11.1, 0.0, 25.0, 0) for i in range(4))
-
-    def health(self) -> Health:
-        return Health.OK
+        return tuple(EscStatus(t, i, d.x[13 + i] * to_rpm, 11.1, 0.0, 25.0, 0)  # type: ignore[attr-defined]
+                     for i in range(4))
 
 
 class QuadSilBackend:
