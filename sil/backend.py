@@ -59,6 +59,14 @@ class SilOptions:
     start_ns: int = 0
 
 
+def check_rates(opts: SilOptions) -> None:
+    """The loop and physics rates a SIL backend can run (ConfigError otherwise)."""
+    if opts.loop_hz <= 0 or opts.physics_hz < opts.loop_hz:
+        raise ConfigError("physics rate must be >= loop rate > 0")
+    if opts.physics_hz % opts.loop_hz:
+        raise ConfigError("physics rate must be an integer multiple of the loop rate")
+
+
 class SimClock:
     __slots__ = ("backend",)
 
@@ -181,10 +189,7 @@ class SilBackend:
 
     def __init__(self, vehicle: Vehicle, options: SilOptions | None = None) -> None:
         opts = options or SilOptions()
-        if opts.loop_hz <= 0 or opts.physics_hz < opts.loop_hz:
-            raise ConfigError("physics rate must be >= loop rate > 0")
-        if opts.physics_hz % opts.loop_hz:
-            raise ConfigError("physics rate must be an integer multiple of the loop rate")
+        check_rates(opts)
         if vehicle.airframe != "mcr":
             raise ConfigError(f"SilBackend simulates airframe 'mcr', not {vehicle.airframe!r}")
         assert vehicle.servo is not None and vehicle.fins is not None

@@ -18,7 +18,16 @@ from firmware.errors import ConfigError
 from hal.interfaces import Hal
 from hal.types import EscStatus
 from sil.actuators import EscModel
-from sil.backend import SilOptions, SimBaro, SimClock, SimEscs, SimImu, SimMag, SimPosition
+from sil.backend import (
+    SilOptions,
+    SimBaro,
+    SimClock,
+    SimEscs,
+    SimImu,
+    SimMag,
+    SimPosition,
+    check_rates,
+)
 from sil.quadrotor_dynamics import QuadrotorDynamics
 from sil.sensors import BaroModel, ImuModel, MagModel, PositionModel
 
@@ -44,10 +53,7 @@ class QuadSilBackend:
 
     def __init__(self, vehicle: Vehicle, options: SilOptions | None = None) -> None:
         opts = options or SilOptions()
-        if opts.loop_hz <= 0 or opts.physics_hz < opts.loop_hz:
-            raise ConfigError("physics rate must be >= loop rate > 0")
-        if opts.physics_hz % opts.loop_hz:
-            raise ConfigError("physics rate must be an integer multiple of the loop rate")
+        check_rates(opts)
         if vehicle.airframe != "quad_x":
             raise ConfigError(
                 f"QuadSilBackend simulates airframe 'quad_x', not {vehicle.airframe!r}")

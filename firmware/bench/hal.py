@@ -198,12 +198,10 @@ def arm_estimate(root: str, plugin: str | None, board: str, ticks: int = 300) ->
 
 
 def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
-    import random
 
     from hal.boards.loader import load_board
     from hal.linux.board import create_backend
-    from hal.types import BaroSample, ImuSample, MagSample
-    from sil.emulated.board import EmulatedOpener, Sources
+    from sil.emulated.board import EmulatedOpener, still_sources
 
     board = load_board(board_name)
 
@@ -214,25 +212,7 @@ def _setup(board_name: str, sysfs_root: str) -> tuple[Any, Any, dict[str, Any]]:
             return self.t
 
     clk = _Clock()
-    rng = random.Random(1)
-    g = rng.gauss
-    sources = Sources(
-        imu=lambda t: ImuSample(
-            t,
-            0,
-            g(0, 0.01),
-            g(0, 0.01),
-            g(0, 0.01),
-            g(0, 0.05),
-            g(0, 0.05),
-            -9.80665 + g(0, 0.05),
-            30.0,
-        ),
-        mag=lambda t: MagSample(
-            t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004), 0.414 + g(0, 0.004)
-        ),
-        baro=lambda t: BaroSample(t, 0, 101325.0 + g(0, 1.2), 25.0),
-    )
+    sources = still_sources(seed=1)
     timed: dict[str, Any] = {}
 
     class _Opener(EmulatedOpener):

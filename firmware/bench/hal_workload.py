@@ -33,13 +33,11 @@ KINDS = ["spi_3B", "spi_29B", "i2c_rdwr_w1", "i2c_rdwr_w1r3", "i2c_dev_w1", "i2c
 
 
 def _board(board_name: str):  # type: ignore[no-untyped-def]
-    import random
     import tempfile
 
     from hal.boards.loader import load_board
     from hal.linux.board import create_backend
-    from hal.types import BaroSample, ImuSample, MagSample
-    from sil.emulated.board import EmulatedOpener, Sources
+    from sil.emulated.board import EmulatedOpener, still_sources
 
     board = load_board(board_name)
 
@@ -50,24 +48,7 @@ def _board(board_name: str):  # type: ignore[no-untyped-def]
             return self.t
 
     clk = _Clock()
-    g = random.Random(1).gauss
-    sources = Sources(
-        imu=lambda t: ImuSample(
-            t,
-            0,
-            g(0, 0.01),
-            g(0, 0.01),
-            g(0, 0.01),
-            g(0, 0.05),
-            g(0, 0.05),
-            -9.80665 + g(0, 0.05),
-            30.0,
-        ),
-        mag=lambda t: MagSample(
-            t, 0, 0.215 + g(0, 0.004), 0.003 + g(0, 0.004), 0.414 + g(0, 0.004)
-        ),
-        baro=lambda t: BaroSample(t, 0, 101325.0 + g(0, 1.2), 25.0),
-    )
+    sources = still_sources(seed=1)
     root = tempfile.mkdtemp(prefix="mcr-hal-workload-")
     for o in (*board.escs, *board.servos):
         if o["driver"] == "sysfs":
