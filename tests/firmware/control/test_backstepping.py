@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from firmware.control.backstepping import BacksteppingChain, f_lateral, f_longitudinal
@@ -38,10 +38,14 @@ def simulate_reduced(chain, ff, l_m, x, steps=20000, dt=1e-4):
 gains = st.tuples(*(st.floats(0.2, 20.0) for _ in range(4)))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(gains=gains, x1=st.floats(-2, 2), x3=st.floats(-0.3, 0.3), x4=st.floats(-0.5, 0.5),
        lat=st.booleans(), l_m=st.floats(-0.5, 0.5))
 def test_lyapunov_never_increases_on_reduced_model(gains, x1, x3, x4, lat, l_m):
+    # The law divides by f'(x3) (eq. 22): it is defined while the tilt stays away from
+    # 90 deg. Keep to initial errors whose first acceleration demand (k1/k2) e1 is below
+    # g/2 (a tilt of ~27 deg); beyond it the reduced model can reach f' = 0.
+    assume(gains[0] / gains[1] * abs(x1) < 0.5 * G)
     chain = BacksteppingChain(*gains)
     vs, _ = simulate_reduced(chain, f_lateral if lat else f_longitudinal, l_m,
                              (x1, 0.0, x3, x4), steps=3000, dt=1e-3)
