@@ -9,7 +9,7 @@ Names follow MAVLink's 16-character ``param_id`` limit.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import IntFlag
 
@@ -119,7 +119,7 @@ class ParamTable:
             listener(name, v)
         return v
 
-    def update(self, values: dict[str, object]) -> None:
+    def update(self, values: Mapping[str, object]) -> None:
         """Set several parameters atomically: all are validated before any is changed."""
         checked = {name: self.validate(name, v) for name, v in values.items()}
         for name, v in checked.items():

@@ -554,7 +554,7 @@ class GraspWorld:
                 continue
             rel = math.dist(tip[3:], cp[3:])
             if dist <= cfg.capture_m and rel <= cfg.capture_speed:
-                pad.latch(self.xp, tip[:3], t)
+                pad.latch(self.xp, (tip[0], tip[1], tip[2]), t)
                 assert c.ref is not None
                 c.ref.on_latch(t, pad.r_body)
                 self.plate_held = False
@@ -614,16 +614,16 @@ class _Log:
 
     def __init__(self) -> None:
         self.t: list[float] = []
-        self.pos: list[list[tuple[float, float, float]]] = []
+        self.pos: list[list[tuple[float, ...]]] = []
         self.ref: list[list[tuple[float, float, float]]] = []
         self.cmd: list[list[tuple[float, float, float, float]]] = []
         self.plate: list[tuple[float, ...]] = []
-        self.forces: list[list[tuple[float, float, float]]] = []
+        self.forces: list[list[tuple[float, ...]]] = []
         self.normal: list[list[float]] = []
         self.tangent: list[list[float]] = []
         self.ranks: list[tuple[int, int, int]] = []
         self.smallest: list[tuple[float, float, float]] = []
-        self.obj_est: list[tuple[float, float, float]] = []
+        self.obj_est: list[tuple[float, ...]] = []
         self.plate_target: list[float] = []
         self.latched: list[int] = []
 
@@ -714,7 +714,7 @@ def summarize(w: GraspWorld, wall_s: float) -> dict:
     }
     if cfg.lift:
         passes["plate_altitude_error_below_5cm"] = (
-            bool(alt_err) and summary["plate_altitude_error_max_m"] < 0.05)
+            bool(alt_err) and max(abs(e) for e in alt_err) < 0.05)
     summary["pass"] = passes
     summary["passed"] = all(passes.values())
     return _finite_or_none(summary)

@@ -92,14 +92,14 @@ def main(argv: list[str] | None = None) -> int:
             def ioctl(*a: object, **k: object) -> int:
                 return 0
 
-        pspi.fcntl = _NoIoctl  # type: ignore[assignment]
-        pi2c.fcntl = _NoIoctl  # type: ignore[assignment]
+        pspi.fcntl = _NoIoctl  # type: ignore[attr-defined]
+        pi2c.fcntl = _NoIoctl  # type: ignore[attr-defined]
         spi = SPI.__new__(SPI)
-        spi._fd = 0
-        spi._devpath = "spidev-none"
+        spi._fd = 0  # type: ignore[attr-defined]
+        spi._devpath = "spidev-none"  # type: ignore[attr-defined]
         i2c = I2C.__new__(I2C)
-        i2c._fd = 0
-        i2c._devpath = "i2c-none"
+        i2c._fd = 0  # type: ignore[attr-defined]
+        i2c._devpath = "i2c-none"  # type: ignore[attr-defined]
         Msg = I2C.Message
         import hal.linux.i2c as hi2c
         from hal.linux.i2c import I2cBus, I2cCommands
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             umask(MARK_BEGIN)
             cmds.command_read(0x00, 3)
             umask(MARK_END)
-        i2c._fd = None  # nothing to close
+        i2c._fd = None  # type: ignore[attr-defined]  # nothing to close
         info["kinds"] = KINDS
     else:
         clk, hal, op = _board(args.board)

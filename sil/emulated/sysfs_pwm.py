@@ -30,7 +30,7 @@ class FakeSysfsPwm:
         self.npwm = dict(chips)
         self.log: list[tuple[str, str]] = []
         self.violations: list[str] = []
-        self.state: dict[tuple[int, int], dict[str, object]] = {}
+        self.state: dict[tuple[int, int], dict[str, int | str]] = {}
         self._paths: dict[int, str] = {}
         for chip, n in chips.items():
             d = os.path.join(self.root, f"pwmchip{chip}")
@@ -96,14 +96,14 @@ class FakeSysfsPwm:
                 self._fail(errno.EBUSY, f"{rel}: channel {n} already exported")
             d = os.path.join(self.root, f"pwmchip{chip}", f"pwm{n}")
             os.makedirs(d)
-            for a, v in (
+            for a, initial in (
                 ("period", "0"),
                 ("duty_cycle", "0"),
                 ("enable", "0"),
                 ("polarity", "normal"),
             ):
                 with open(os.path.join(d, a), "w") as fh:
-                    fh.write(v + "\n")
+                    fh.write(initial + "\n")
             self.state[(chip, n)] = {
                 "period": 0,
                 "duty_cycle": 0,
@@ -118,7 +118,7 @@ class FakeSysfsPwm:
         if st is None:
             self._fail(errno.ENODEV, f"{rel}: channel not exported")
         assert st is not None
-        period, duty = int(st["period"]), int(st["duty_cycle"])  # type: ignore[call-overload]
+        period, duty = int(st["period"]), int(st["duty_cycle"])
         if attr == "period":
             v = int(value)
             if v == 0:
