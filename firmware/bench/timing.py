@@ -33,7 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=int, default=500, help="loop rate / cyclictest rate, Hz")
     p.add_argument("--duration", type=float, default=30.0,
                    help="seconds measured for each of the two (total run about twice this)")
-    p.add_argument("--block", type=float, default=5.0, help="length of one block, s")
+    p.add_argument("--block", type=float, default=1.0,
+                   help="length of one block, s (short: both sample the same bursts of host "
+                        "noise on a shared VM)")
     p.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of both")
     p.add_argument("--cpu", type=int, default=None, help="CPU for both (default: the last)")
     p.add_argument("--vehicle", default="mcr")
@@ -52,8 +54,15 @@ def _hist_summary(h: Histogram, period_us: int, max_us: float) -> dict[str, Any]
             "samples": h.n}
 
 
+def _block_p99(counts: list[int]) -> float:
+    h = Histogram(N_BINS)
+    h.merge_counts(counts)
+    return h.percentile_us(0.99)
+
+
 def _run_loop_block(args: argparse.Namespace, cpu: int, seconds: float, tmp: str,
-                    lat: Histogram, exe: Histogram, acc: dict[str, Any]) -> None:
+                    lat: Histogram, exe: Histogram, acc: dict[str, Any]) -> float:
+    """One block of the RT process; merges its histograms, returns the block's p99 (us)."""
     stats = os.path.join(tmp, "loop.json")
     cmd = [sys.executable, "-m", "firmware.cli.main", "rt", "--backend", "sil", "--fly",
            "--vehicle", args.vehicle, "--rate", str(args.rate), "--priority",
@@ -74,6 +83,7 @@ def _run_loop_block(args: argparse.Namespace, cpu: int, seconds: float, tmp: str
         d = json.load(f)
     lat.merge_counts(d["latency_hist_1us"])
     exe.merge_counts(d["exec_hist_1us"])
+    block_p99 = _block_p99(d["latency_hist_1us"])
     acc["lat_max"] = max(acc.get("lat_max", 0.0), d["latency_us"]["max"])
     acc["exec_max"] = max(acc.get("exec_max", 0.0), d["exec_us"]["max"])
     acc["overruns"] = acc.get("overruns", 0) + d["overruns"]
@@ -82,10 +92,12 @@ def _run_loop_block(args: argparse.Namespace, cpu: int, seconds: float, tmp: str
     acc["minor_page_faults_in_loop"] = (acc.get("minor_page_faults_in_loop", 0)
                                         + d["minor_page_faults_in_loop"])
     acc["rt"] = d["rt"]
+    return block_p99
 
 
 def _run_cyclictest_block(exe: str, args: argparse.Namespace, cpu: int, seconds: float,
-                          tmp: str, lat: Histogram, acc: dict[str, Any]) -> None:
+                          tmp: str, lat: Histogram, acc: dict[str, Any]) -> float:
+    """One block of cyclictest; merges its histogram, returns the block's p99 (us)."""
     out = os.path.join(tmp, "cyclictest.json")
     interval_us = round(1e6 / args.rate)
     loops = max(1, round(seconds * args.rate))
@@ -104,6 +116,7 @@ def _run_cyclictest_block(exe: str, args: argparse.Namespace, cpu: int, seconds:
     counts[N_BINS - 1] += max(overflow, 0)  # beyond the histogram: into the last bin
     lat.merge_counts(counts)
     acc["max"] = max(acc.get("max", 0.0), float(t["max"]))
+    return _block_p99(counts)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -117,15 +130,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     loop_lat, loop_exec, ct_lat = Histogram(N_BINS), Histogram(N_BINS), Histogram(N_BINS)
     loop_acc: dict[str, Any] = {}
     ct_acc: dict[str, Any] = {}
+    blocks: dict[str, list[float]] = {"loop": [], "cyclictest": []}
     with tempfile.TemporaryDirectory(prefix="mcr-bench-timing-") as tmp:
         for i in range(n_blocks):
             # Alternate which goes first, so neither always follows the other's start-up.
             order = ("loop", "ct") if i % 2 == 0 else ("ct", "loop")
             for which in order:
                 if which == "loop":
-                    _run_loop_block(args, cpu, block, tmp, loop_lat, loop_exec, loop_acc)
+                    blocks["loop"].append(
+                        _run_loop_block(args, cpu, block, tmp, loop_lat, loop_exec, loop_acc))
                 elif ct is not None:
-                    _run_cyclictest_block(ct, args, cpu, block, tmp, ct_lat, ct_acc)
+                    blocks["cyclictest"].append(
+                        _run_cyclictest_block(ct, args, cpu, block, tmp, ct_lat, ct_acc))
     loop = _hist_summary(loop_lat, period_us, loop_acc["lat_max"])
     ex = loop_exec.summary_us()
     loop["exec_us"] = {"p50": ex["p50"], "p99": ex["p99"], "p999": ex["p999"],
@@ -147,6 +163,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         result["cyclictest"] = c
         p99 = c["latency_us"]["p99"]
         result["ratio_p99"] = round(loop["latency_us"]["p99"] / p99, 3) if p99 else None
+        # The spread the ratio comes from: each block's p99, and in how many adjacent pairs
+        # the loop's block was no worse than cyclictest's (host noise comes in bursts).
+        pairs = list(zip(blocks["loop"], blocks["cyclictest"], strict=True))
+        result["per_block_p99_us"] = blocks
+        result["pairs_loop_p99_le_cyclictest"] = f"{sum(a <= b for a, b in pairs)}/{len(pairs)}"
     if args.flood:
         from firmware.companion.mavlink.flood_bench import run_blocks
 
