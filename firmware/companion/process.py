@@ -347,7 +347,23 @@ def services_from_args(args: argparse.Namespace) -> list[Service]:
         create = getattr(mod, "create_services", None)
         if create is not None:
             out.extend(create(args))
+    connect_services(out)
     return out
+
+
+def connect_services(services: Sequence[Service]) -> None:
+    """Wire the services that know of each other: the logger records the parameter table
+    the MAVLink service serves (a snapshot at start, then every change), and its failures
+    reach the ground station as STATUSTEXT."""
+    by_name = {getattr(s, "name", ""): s for s in services}
+    logger, link = by_name.get("logger"), by_name.get("mavlink")
+    if logger is None or link is None:
+        return
+    params = getattr(link, "params", None)
+    if params is not None and hasattr(logger, "attach_params"):
+        logger.attach_params(params)
+    if getattr(logger, "statustext", None) is None and hasattr(link, "statustext"):
+        logger.statustext = link.statustext  # type: ignore[attr-defined]
 
 
 def main(args: argparse.Namespace) -> int:
