@@ -26,12 +26,16 @@ class StillnessDetector:
 
     Still when, over a whole window, every gyro axis' standard deviation is below ``gyr_std``
     (rad/s), every accelerometer axis' below ``acc_std`` (m/s^2), and the mean specific force is
-    within 5 % of 1 g. Any partial window already over the limits marks the vehicle moving at
-    once (so arming is refused while it is being carried), and restarts the window.
+    within ``g_tol`` (fraction, 5 %) of 1 g. Any partial window already over the limits marks
+    the vehicle moving at once (so arming is refused while it is being carried), and restarts
+    the window. An uncalibrated accelerometer (six-position segmentation) needs a wider
+    ``g_tol``: its offset and scale errors move |f| by several per cent.
     """
 
-    def __init__(self, window_s: float = 1.0, gyr_std: float = 0.02, acc_std: float = 0.15) -> None:
+    def __init__(self, window_s: float = 1.0, gyr_std: float = 0.02, acc_std: float = 0.15,
+                 g_tol: float = 0.05) -> None:
         self.window_s = window_s
+        self.g_tol = g_tol
         self.gyr_var = gyr_std * gyr_std
         self.acc_var = acc_std * acc_std
         self.still = False
@@ -90,7 +94,7 @@ class StillnessDetector:
         self.mean_gyro = (s[0] * inv, s[1] * inv, s[2] * inv)
         self.mean_accel = (mx, my, mz)
         self._restart()
-        if abs(fnorm - G) > 0.05 * G:
+        if abs(fnorm - G) > self.g_tol * G:
             self.moving = True
             self.still = False
             self.windows_still = 0
@@ -202,6 +206,137 @@ def fit_accel_six_position(
     )
 
 
+POSE_LABELS = ("nose up", "nose down", "left side down", "right side down", "upside down",
+               "level")
+"""What the user does for each of :data:`POSE_NAMES` (FRD: x nose, y right wing, z down)."""
+
+
+@dataclass(frozen=True, slots=True)
+class StillSegment:
+    """A stretch of still samples in one orientation (from :func:`still_segments`)."""
+
+    t_start_s: float
+    t_end_s: float
+    mean_accel: tuple[float, float, float]  # raw, m/s^2, FRD
+    mean_gyro: tuple[float, float, float]  # raw, rad/s, FRD
+    samples: int
+
+    @property
+    def duration_s(self) -> float:
+        return self.t_end_s - self.t_start_s
+
+
+def still_segments(
+    t_s: Sequence[float],
+    gyro: Sequence[tuple[float, float, float]],
+    accel: Sequence[tuple[float, float, float]],
+    window_s: float = 0.5,
+    gyr_std: float = 0.02,
+    acc_std: float = 0.15,
+    g_tol: float = 0.15,
+    max_turn_rad: float = 0.05,
+) -> list[StillSegment]:
+    """Segment raw IMU samples (s; rad/s; m/s^2, FRD) into still stretches.
+
+    A :class:`StillnessDetector` over windows of ``window_s`` marks each window still or not;
+    consecutive still windows whose mean specific force points the same way (within
+    ``max_turn_rad``) form one segment. Non-finite samples end the current segment. The
+    default ``g_tol`` (15 % of 1 g) admits an uncalibrated accelerometer.
+    """
+    n = len(t_s)
+    if len(gyro) != n or len(accel) != n:
+        raise CalibrationError("IMU recording: time, gyro and accel columns differ in length")
+    det = StillnessDetector(window_s, gyr_std, acc_std, g_tol)
+    out: list[StillSegment] = []
+    cur: list[float] | None = None  # t0, t1, sum a (3), sum g (3), n windows, samples
+    win_start = t_s[0] if n else 0.0
+    win_n = 0
+    cos_turn = math.cos(max_turn_rad)
+
+    def close() -> None:
+        nonlocal cur
+        if cur is not None:
+            k = cur[8]
+            out.append(StillSegment(cur[0], cur[1], (cur[2] / k, cur[3] / k, cur[4] / k),
+                                    (cur[5] / k, cur[6] / k, cur[7] / k), int(cur[9])))
+        cur = None
+
+    prev_t = t_s[0] if n else 0.0
+    for i in range(n):
+        t = t_s[i]
+        g = gyro[i]
+        a = accel[i]
+        if not (math.isfinite(t) and all(math.isfinite(v) for v in g)
+                and all(math.isfinite(v) for v in a)):
+            close()
+            det = StillnessDetector(window_s, gyr_std, acc_std, g_tol)
+            win_n = 0
+            continue
+        dt = t - prev_t if i else 0.0
+        prev_t = t
+        if win_n == 0:
+            win_start = t - dt
+        win_n += 1
+        done = det.update(g[0], g[1], g[2], a[0], a[1], a[2], dt)
+        if not done:
+            if det._n == 0:  # the window was over the limits and restarted: the run ends
+                close()
+                win_n = 0
+            continue
+        m, gm = det.mean_accel, det.mean_gyro
+        if cur is not None and det.windows_still > 1:
+            k = cur[8]
+            ca = (cur[2] / k, cur[3] / k, cur[4] / k)
+            dot = ca[0] * m[0] + ca[1] * m[1] + ca[2] * m[2]
+            nn = math.sqrt(ca[0] ** 2 + ca[1] ** 2 + ca[2] ** 2) * math.sqrt(
+                m[0] ** 2 + m[1] ** 2 + m[2] ** 2)
+            if nn > 0.0 and dot / nn >= cos_turn:
+                cur[1] = t
+                for j in range(3):
+                    cur[2 + j] += m[j]
+                    cur[5 + j] += gm[j]
+                cur[8] += 1
+                cur[9] += win_n
+                win_n = 0
+                continue
+        close()
+        cur = [win_start, t, m[0], m[1], m[2], gm[0], gm[1], gm[2], 1.0, float(win_n)]
+        win_n = 0
+    close()
+    return out
+
+
+def six_poses(
+    segments: Sequence[StillSegment], min_still_s: float = 1.0, max_tilt_rad: float = 0.35
+) -> dict[int, StillSegment]:
+    """The longest still segment of each of the six poses (index into :data:`POSE_NAMES`).
+
+    A segment counts for a pose when it lasted at least ``min_still_s`` and its specific
+    force is within ``max_tilt_rad`` (20 deg) of that body axis. Raises
+    :class:`CalibrationError` naming the poses not found, e.g. ``accel calibration: pose
+    'nose down' not found (need 6 still poses of >= 1 s)``.
+    """
+    best: dict[int, StillSegment] = {}
+    cos_tilt = math.cos(max_tilt_rad)
+    for seg in segments:
+        if seg.duration_s < min_still_s - 1e-9:
+            continue
+        a = seg.mean_accel
+        k = accel_pose(*a)
+        norm = math.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+        if norm <= 0.0 or abs(a[k // 2]) / norm < cos_tilt:
+            continue
+        if k not in best or seg.duration_s > best[k].duration_s:
+            best[k] = seg
+    missing = [POSE_LABELS[i] for i in range(6) if i not in best]
+    if missing:
+        names = ", ".join(f"'{m}'" for m in missing)
+        what = "pose" if len(missing) == 1 else "poses"
+        raise CalibrationError(f"accel calibration: {what} {names} not found (need 6 still "
+                               f"poses of >= {min_still_s:g} s)")
+    return best
+
+
 # --------------------------------------------------------------------------- magnetometer
 @dataclass(frozen=True, slots=True)
 class MagCalibration:
@@ -282,6 +417,33 @@ def fit_mag_ellipsoid(
         float(F),
         float(np.sqrt(np.mean(res * res))),
     )
+
+
+def mag_coverage(
+    samples: Sequence[tuple[float, float, float]], cal: MagCalibration, bands: int = 8,
+    sectors: int = 16,
+) -> float:
+    """Fraction (0..1) of the sphere of field directions the recording visited.
+
+    The calibrated samples' directions (body FRD) are binned into ``bands x sectors``
+    equal-area cells (equal steps of the z component, Archimedes' hat-box theorem, times equal
+    azimuth sectors); the coverage is the share of cells holding at least one sample. A
+    rotation through all orientations gives about 0.9-1.0; turning about one axis only, ~0.2.
+    """
+    import numpy as np
+
+    x = np.asarray(samples, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3 or len(x) == 0:
+        return 0.0
+    c = (x - np.asarray(cal.offset)) @ np.asarray(cal.soft_iron).T
+    nrm = np.linalg.norm(c, axis=1)
+    ok = nrm > 0.0
+    u = c[ok] / nrm[ok, None]
+    band = np.minimum(((u[:, 2] + 1.0) * 0.5 * bands).astype(int), bands - 1)
+    az = np.arctan2(u[:, 1], u[:, 0])
+    sector = np.minimum(((az + math.pi) / (2.0 * math.pi) * sectors).astype(int), sectors - 1)
+    cells = np.unique(band * sectors + sector)
+    return float(len(cells)) / float(bands * sectors)
 
 
 # --------------------------------------------------------------------------- compass-motor

@@ -109,6 +109,31 @@ SCENARIOS: dict[str, Scenario] = {
         default_duration_s=15.0,
         roll_rad=_R, pitch_rad=_P, yaw_rad=_Y, noise=False,
     ),
+    # --- hand-held calibration recordings (sil/handling.py; mcr calibrate) ---
+    "calibrate-accel": Scenario(
+        name="calibrate-accel",
+        description="disarmed MCR placed by hand in the six accelerometer calibration poses, "
+                    "accelerometer offset and scale errors on (then: mcr calibrate accel)",
+        default_duration_s=20.5, down_m=0.0, hold_s=0.0, kind="handling",
+        angle_tol_deg=0.5,  # tilt error in every still pose, once calibrated
+        extra={"hand": "six-position",
+               # raw = k f + o (MPU-9250 class: zero-g offset up to +-60 mg, scale +-3 %)
+               "accel_offset": (0.25, -0.18, 0.35), "accel_scale": (1.02, 0.985, 1.03),
+               "next": "mcr calibrate accel --log LOG"},
+    ),
+    "calibrate-mag": Scenario(
+        name="calibrate-mag",
+        description="disarmed MCR turned by hand through all orientations, magnetometer hard "
+                    "and soft iron on (then: mcr calibrate mag)",
+        default_duration_s=27.0, down_m=0.0, hold_s=0.0, kind="handling",
+        angle_tol_deg=1.0,  # attitude (mostly heading) error while turning, once calibrated
+        extra={"hand": "rotation",
+               # raw = A b + h, gauss (hard iron of the battery leads/motor magnets, a few
+               # 0.1 G; soft iron of a few per cent)
+               "mag_hard_iron": (0.12, -0.08, 0.20),
+               "mag_soft_iron": ((1.08, 0.04, -0.03), (0.04, 0.95, 0.02), (-0.03, 0.02, 1.02)),
+               "next": "mcr calibrate mag --log LOG"},
+    ),
 }
 
 

@@ -24,6 +24,7 @@ COMMANDS: tuple[str, ...] = (
     "firmware.cli.run_cmd",  # mcr run / rt / companion (board and real-time SIL)
     "firmware.cli.install_cmd",  # mcr install / uninstall
     "firmware.cli.params_cmd",  # mcr params
+    "firmware.cli.calibrate_cmd",  # mcr calibrate accel|mag|compassmot
 )
 
 

@@ -139,6 +139,8 @@ def _realtime(args: argparse.Namespace) -> int:
     from sil.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
+    if scenario.kind == "handling":
+        raise ScenarioError(f"scenario {scenario.name} is a lockstep recording (no --realtime)")
     duration = scenario.default_duration_s if args.duration is None else args.duration
     args.duration = None if duration == 0 else duration
     if scenario.kind != "ground":
@@ -182,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
         from sil.emulated.backend import create_emulated_backend
 
         factory = create_emulated_backend
+    if SCENARIOS[args.scenario].kind == "handling":  # hand-held calibration recordings
+        from sil.handling import run_handling as run_scenario
     summary, _ = run_scenario(args.scenario, args.duration, seed=args.seed, vehicle=vehicle,
                               params=params, physics_hz=args.physics_hz, progress=progress,
                               services=services, backend_factory=factory)
