@@ -271,6 +271,8 @@ def still_segments(
             close()
             det = StillnessDetector(window_s, gyr_std, acc_std, g_tol)
             win_n = 0
+            if math.isfinite(t):
+                prev_t = t
             continue
         dt = t - prev_t if i else 0.0
         prev_t = t

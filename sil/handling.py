@@ -214,15 +214,16 @@ class StillHand(Hand):
     """Holds the vehicle level and still (compass-motor: the rotors run, the body does not
     move)."""
 
-    def __init__(self, duration_s: float = 20.0, eval_from_s: float = 3.0) -> None:
+    def __init__(self, duration_s: float = 20.0, eval_from_s: float = 3.0,
+                 eval_to_s: float = math.inf) -> None:
         self.duration_s = duration_s
-        self.eval_from_s = eval_from_s
+        self.eval_from_s, self.eval_to_s = eval_from_s, eval_to_s
 
     def attitude(self, t: float) -> Quat:
         return (1.0, 0.0, 0.0, 0.0)
 
     def evaluating(self, t: float) -> int:
-        return 0 if t >= self.eval_from_s else -1
+        return 0 if self.eval_from_s <= t < self.eval_to_s else -1
 
 
 # --------------------------------------------------------------------------- sensor errors
@@ -310,7 +311,9 @@ def make_hand(scenario: Scenario) -> Hand:
         spec = MagSpec()
         return RotationHand((spec.field_n, spec.field_e, spec.field_d))
     if kind == "still":
-        return StillHand(duration_s=scenario.default_duration_s)
+        ex = scenario.extra
+        return StillHand(scenario.default_duration_s, float(ex.get("eval_from_s", 3.0)),  # type: ignore[arg-type]
+                         float(ex.get("eval_to_s", math.inf)))  # type: ignore[arg-type]
     raise ScenarioError(f"scenario {scenario.name}: unknown hand motion {kind!r}")
 
 
@@ -385,6 +388,10 @@ class HandlingFlight(Flight):
             ab = be.imu_model.ab  # the IMU model's own residual offset (tiny walk ignored)
             out["accel_offset"] = [round(acc.offset[i] + ab[i], 6) for i in range(3)]
             out["accel_scale"] = [round(1.0 / acc.scale[i], 6) for i in range(3)]
+        if be.mag_current:
+            from sil.sensor_effects import MAG_CURRENT_GAUSS_PER_A
+
+            out["mag_per_amp"] = list(MAG_CURRENT_GAUSS_PER_A)
         mag = be.mag_model
         if isinstance(mag, IronMag):
             import numpy as np

@@ -134,6 +134,24 @@ SCENARIOS: dict[str, Scenario] = {
                "mag_soft_iron": ((1.08, 0.04, -0.03), (0.04, 0.95, 0.02), (-0.03, 0.02, 1.02)),
                "next": "mcr calibrate mag --log LOG"},
     ),
+    "calibrate-compassmot": Scenario(
+        name="calibrate-compassmot",
+        description="MCR held still by hand while the rotors run up (motor-current field on; "
+                    "then: mcr calibrate compassmot)",
+        default_duration_s=16.0, down_m=0.0, hold_s=0.0, kind="handling",
+        angle_tol_deg=1.0,  # attitude (heading) error while the rotors run, once calibrated
+        sensor_effects=(("mag_motor_current", True),),
+        # armed and asked to climb while the hand holds it: the thrust (and the motor
+        # current) rises to the altitude controller's demand, then the rotors stop
+        script=(
+            (3.0, "ARM", 0.0, 0.0, 0.0, 0.0),
+            (3.5, "TAKEOFF", 0.5, 0.0, 0.0, 0.0),
+            (8.0, "SET_POSITION", 0.0, 0.0, -1.5, 0.0),
+            (14.0, "DISARM", 1.0, 0.0, 0.0, 0.0),
+        ),
+        extra={"hand": "still", "eval_from_s": 4.0, "eval_to_s": 14.0,
+               "next": "mcr calibrate compassmot --log LOG"},
+    ),
 }
 
 

@@ -1,0 +1,206 @@
+"""``mcr calibrate``: from a SIL hand-held recording (``mcr sil --scenario calibrate-*``) to
+the parameter file, and the firmware flown again with that file.
+
+The simulator injects known sensor errors (sil/handling.py; the truth is in the scenario
+summary); the fitted parameters must recover them, and the estimator's attitude error must
+drop from its uncalibrated value to within the scenario's tolerance.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from firmware.cli.main import main
+from firmware.companion import param_store
+from firmware.param_defs import default_table
+from sil.handling import run_handling
+
+
+def _record(tmp: Path, scenario: str, *extra: str) -> tuple[Path, dict]:
+    logs = tmp / "logs"
+    summary = tmp / "summary.json"
+    rc = main(["sil", "--scenario", scenario, "--quiet", "--log-dir", str(logs),
+               "--summary", str(summary), *extra])
+    s = json.loads(summary.read_text())
+    assert rc == (0 if s["passed"] else 1)
+    (log,) = sorted(logs.glob("*.mcap"))
+    return log, s
+
+
+@pytest.fixture(scope="module")
+def accel_rec(tmp_path_factory):
+    return _record(tmp_path_factory.mktemp("acc"), "calibrate-accel")
+
+
+@pytest.fixture(scope="module")
+def mag_rec(tmp_path_factory):
+    return _record(tmp_path_factory.mktemp("mag"), "calibrate-mag")
+
+
+@pytest.fixture(scope="module")
+def cm_rec(tmp_path_factory):
+    return _record(tmp_path_factory.mktemp("cm"), "calibrate-compassmot")
+
+
+def _fly_with(path: Path, scenario: str) -> dict:
+    table = default_table()
+    res = param_store.load_into(path, table)  # the companion's load path
+    assert not res.problems
+    summary, _ = run_handling(scenario, params=table)
+    return summary
+
+
+def test_accel_recovers_the_injected_errors_and_fixes_the_tilt(accel_rec, tmp_path, capsys):
+    log, before = accel_rec
+    params = tmp_path / "params.txt"
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 0
+    out = capsys.readouterr().out
+    assert "nose down" in out and "offset (m/s^2)" in out and f"to {params}" in out
+    table = default_table()
+    param_store.load_into(params, table)
+    truth = before["truth"]
+    for i, ax in enumerate("XYZ"):
+        assert abs(table[f"CAL_ACC_OFF_{ax}"] - truth["accel_offset"][i]) < 0.005  # m/s^2
+        assert abs(table[f"CAL_ACC_SCL_{ax}"] - truth["accel_scale"][i]) < 5e-4
+    # uncalibrated: the offsets tilt the estimate by ~2 deg; calibrated: within 0.5 deg
+    assert before["recording_complete"] and not before["passed"]
+    assert before["tilt_error_max_deg"] > 1.0
+    after = _fly_with(params, "calibrate-accel")
+    assert after["passed"], after
+    assert after["tilt_error_max_deg"] < 0.25 * before["tilt_error_max_deg"]
+
+
+def test_accel_keeps_other_parameters_and_dry_run_writes_nothing(accel_rec, tmp_path, capsys):
+    log, _ = accel_rec
+    params = tmp_path / "params.txt"
+    table = default_table()
+    table.set("EKF_ACC_NOISE", 0.7)
+    param_store.save(params, table)
+    before = params.read_bytes()
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params),
+                 "--dry-run", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["written"] is None and params.read_bytes() == before
+    assert set(res["params"]) == {f"CAL_ACC_{k}_{a}" for k in ("OFF", "SCL") for a in "XYZ"}
+    assert [p["pose"] for p in res["poses"]][:2] == ["level", "left side down"]  # time order
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 0
+    t2 = default_table()
+    param_store.load_into(params, t2)
+    assert t2["EKF_ACC_NOISE"] == 0.7
+    assert t2["CAL_ACC_OFF_X"] == pytest.approx(res["params"]["CAL_ACC_OFF_X"])
+    assert not list(tmp_path.glob(".*.tmp"))  # the atomic write left no temporary file
+
+
+def test_accel_recording_cut_short_names_the_missing_pose(tmp_path, capsys):
+    # 14 s: level, left side down, upside down, right side down only
+    log, _ = _record(tmp_path, "calibrate-accel", "--duration", "14")
+    params = tmp_path / "params.txt"
+    param_store.save(params, default_table())
+    before = (params.read_bytes(), os.stat(params).st_mtime_ns)
+    capsys.readouterr()
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("mcr: error: accel calibration: poses 'nose up', 'nose down' not found "
+                   "(need 6 still poses of >= 1 s)")
+    assert (params.read_bytes(), os.stat(params).st_mtime_ns) == before
+
+
+def test_bad_inputs_are_one_line_exit_2_file_untouched(accel_rec, tmp_path, capsys):
+    log, _ = accel_rec
+    params = tmp_path / "params.txt"
+    param_store.save(params, default_table())
+    good = params.read_bytes()
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    cases = [
+        ["calibrate", "accel", "--log", str(tmp_path / "missing.mcap")],
+        ["calibrate", "accel", "--log", str(junk)],
+        ["calibrate", "accel", "--log", str(log), "--min-still", "-1"],
+        ["calibrate", "compassmot", "--log", str(log)],  # no current sweep in this recording
+    ]
+    for argv in cases:
+        capsys.readouterr()
+        assert main([*argv, "--params", str(params)]) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("mcr: error: "), (argv, err)
+        assert params.read_bytes() == good
+    # a damaged parameter file is refused, not overwritten with defaults
+    damaged = good.replace(b"CAL_ACC_OFF_X\t0.0", b"CAL_ACC_OFF_X\t0.5")
+    params.write_bytes(damaged)
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 2
+    assert "checksum" in capsys.readouterr().err
+    assert params.read_bytes() == damaged
+
+
+def test_default_parameter_file_is_the_companions_store(accel_rec, tmp_path, monkeypatch,
+                                                        capsys):
+    log, _ = accel_rec
+    monkeypatch.setenv("MCR_STATE_DIR", str(tmp_path / "state"))
+    assert main(["calibrate", "accel", "--log", str(log)]) == 0
+    table = default_table()
+    assert not param_store.load_into(tmp_path / "state" / "params.txt", table).problems
+    assert table["CAL_ACC_OFF_Z"] != 0.0
+
+
+def test_mag_recovers_hard_and_soft_iron_and_fixes_the_heading(mag_rec, tmp_path, capsys):
+    import numpy as np
+
+    log, before = mag_rec
+    params = tmp_path / "params.txt"
+    assert main(["calibrate", "mag", "--log", str(log), "--params", str(params),
+                 "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    q = res["quality"]
+    assert q["coverage"] >= 0.5 and q["residual_rel"] < 0.02
+    p = res["params"]
+    truth = before["truth"]
+    for i, ax in enumerate("XYZ"):
+        assert abs(p[f"CAL_MAG_OFF_{ax}"] - truth["mag_offset"][i]) < 0.003  # gauss
+    W = np.array([[p["CAL_MAG_SI_XX"], p["CAL_MAG_SI_XY"], p["CAL_MAG_SI_XZ"]],
+                  [p["CAL_MAG_SI_XY"], p["CAL_MAG_SI_YY"], p["CAL_MAG_SI_YZ"]],
+                  [p["CAL_MAG_SI_XZ"], p["CAL_MAG_SI_YZ"], p["CAL_MAG_SI_ZZ"]]])
+    # W is A^-1 up to the field-strength factor the fit leaves free
+    Winv = np.array(truth["mag_soft_iron_inv"])
+    s = np.trace(W) / np.trace(Winv)
+    assert np.max(np.abs(W / s - Winv)) < 0.01
+    assert not before["passed"] and before["attitude_error_max_deg"] > 5.0
+    after = _fly_with(params, "calibrate-mag")
+    assert after["passed"], after
+    assert after["attitude_error_max_deg"] < 1.0
+
+
+def test_mag_recording_without_full_rotation_is_refused(tmp_path, capsys):
+    log, _ = _record(tmp_path, "calibrate-mag", "--duration", "7")  # 4 s of the 24 s turn
+    params = tmp_path / "params.txt"
+    capsys.readouterr()
+    assert main(["calibrate", "mag", "--log", str(log), "--params", str(params)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mag" in err and "rotat" in err, err
+    assert not params.exists()
+
+
+def test_compassmot_recovers_the_current_coefficient(cm_rec, tmp_path, capsys):
+    log, before = cm_rec
+    params = tmp_path / "params.txt"
+    assert main(["calibrate", "compassmot", "--log", str(log), "--params", str(params),
+                 "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["quality"]["current_max_a"] - res["quality"]["current_min_a"] > 5.0
+    k = before["truth"]["mag_per_amp"]
+    for i, ax in enumerate("XYZ"):
+        assert abs(res["params"][f"CAL_MAG_MOT_{ax}"] - k[i]) < 0.05 * max(abs(v) for v in k)
+    assert not before["passed"] and before["attitude_error_max_deg"] > 3.0
+    after = _fly_with(params, "calibrate-compassmot")
+    assert after["passed"], after
+
+
+def test_help_documents_the_procedures(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["calibrate", "accel", "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for word in ("six poses", "upside down", "--dry-run", "--params", "MCR_STATE_DIR",
+                 "/var/lib/mcr/params.txt"):
+        assert word in out, word
