@@ -199,7 +199,7 @@ def _accel(args: argparse.Namespace) -> int:
     means = [poses[k].mean_accel for k in range(6)] + [s.mean_accel for s in extra]
     cal = fit_accel_six_position(means)
     o, k = np.asarray(cal.offset), np.asarray(cal.scale)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for i in sorted(range(6), key=lambda j: poses[j].t_start_s):
         s = poses[i]
         a = (k * (np.asarray(s.mean_accel) - o)).tolist()
