@@ -44,6 +44,18 @@ class Event:
     ESTIMATOR_READY = 6
 
 
+# mode values as plain ints for the tick's comparisons (no enum attribute lookups)
+_DISARMED, _ARMED, _FLYING, _LANDING = (int(Mode.DISARMED), int(Mode.ARMED), int(Mode.FLYING),
+                                        int(Mode.LANDING))
+# record kinds and layouts of the per-tick records, likewise
+_K_TELEMETRY, _K_IMU, _K_MAG, _K_BARO, _K_BATTERY, _K_POSITION = (
+    int(Kind.TELEMETRY), int(Kind.IMU), int(Kind.MAG), int(Kind.BARO), int(Kind.BATTERY),
+    int(Kind.POSITION))
+_S_TELEMETRY, _S_IMU, _S_MAG, _S_BARO, _S_BATTERY, _S_POSITION = (
+    SPECS[Kind.TELEMETRY].struct, SPECS[Kind.IMU].struct, SPECS[Kind.MAG].struct,
+    SPECS[Kind.BARO].struct, SPECS[Kind.BATTERY].struct, SPECS[Kind.POSITION].struct)
+
+
 def _load(ref: str):  # type: ignore[no-untyped-def]
     module, attr = ref.split(":")
     return getattr(importlib.import_module(module), attr)
@@ -120,6 +132,11 @@ class FlightLoop:
         self._health_div = max(1, self.rate_hz // 20)
         self._health_now = [0] * 8
         self._health_sent = [-1] * 8
+        # the TELEMETRY record has 4 motor and 4 servo fields: zero padding of this airframe
+        self._pad_motors = [0.0] * (4 - len(self.act.motors))
+        self._pad_servos = [0.0] * (4 - len(self.act.servos))
+        self._telemetry_fast = (len(self.act.motors) <= 4 and len(self.act.servos) <= 4
+                                and len(self.ctrl.internals) == 16)
         self.reject_count = 0
         self.last_result = Result.UNCHANGED
         params.subscribe(self._on_param)
@@ -276,61 +293,66 @@ class FlightLoop:
         now = hal.clock.monotonic_ns()
         if self.t0_ns < 0:
             self.t0_ns = now
-        self._drain(now)
+        if self.inp is not None:
+            self._drain(now)
         est = self.estimator
         out = self.out
-        spec = self._spec
         s = hal.imu.read()
         if s is not None:
             est.update_imu(s)
             if out is not None:
                 self.seq = (self.seq + 1) & 0xFFFF
-                out.write(spec[Kind.IMU], Kind.IMU, self.seq, s.timestamp_ns, s.device_id,
+                out.write(_S_IMU, _K_IMU, self.seq, s.timestamp_ns, s.device_id,
                           s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s, s.accel_x_m_s2,
                           s.accel_y_m_s2, s.accel_z_m_s2, s.temperature_c)
-        if hal.mag is not None:
-            m = hal.mag.read()
+        dev = hal.mag
+        if dev is not None:
+            m = dev.read()
             if m is not None:
                 est.update_mag(m)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
-                    out.write(spec[Kind.MAG], Kind.MAG, self.seq, m.timestamp_ns, m.device_id,
+                    out.write(_S_MAG, _K_MAG, self.seq, m.timestamp_ns, m.device_id,
                               m.x_gauss, m.y_gauss, m.z_gauss)
-        if hal.baro is not None:
-            b = hal.baro.read()
+        dev = hal.baro
+        if dev is not None:
+            b = dev.read()
             if b is not None:
                 est.update_baro(b)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
-                    out.write(spec[Kind.BARO], Kind.BARO, self.seq, b.timestamp_ns, b.device_id,
+                    out.write(_S_BARO, _K_BARO, self.seq, b.timestamp_ns, b.device_id,
                               b.pressure_pa, b.temperature_c)
-        if hal.battery is not None:
-            bat = hal.battery.read()
+        dev = hal.battery
+        if dev is not None:
+            bat = dev.read()
             if bat is not None:
                 ub = getattr(est, "update_battery", None)
                 if ub is not None:
                     ub(bat)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
-                    out.write(spec[Kind.BATTERY], Kind.BATTERY, self.seq, bat.timestamp_ns,
+                    out.write(_S_BATTERY, _K_BATTERY, self.seq, bat.timestamp_ns,
                               bat.voltage_v, bat.current_a, bat.remaining_frac)
-        if hal.position is not None:
-            f = hal.position.read()
+        dev = hal.position
+        if dev is not None:
+            f = dev.read()
             if f is not None:
                 est.update_position(f)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
-                    out.write(spec[Kind.POSITION], Kind.POSITION, self.seq, f.timestamp_ns,
+                    out.write(_S_POSITION, _K_POSITION, self.seq, f.timestamp_ns,
                               f.device_id, f.received_ns, f.north_m, f.east_m, f.down_m,
                               f.std_m, f.vel_north_m_s, f.vel_east_m_s, f.vel_down_m_s)
         mode = self.modes.mode
+        flying = mode == _FLYING or mode == _LANDING
         if self._complementary:
-            est.flying = mode == Mode.FLYING or mode == Mode.LANDING
+            est.flying = flying
         st = self.est
         est.output(st)
         act, ctrl = self.act, self.ctrl
-        if mode == Mode.FLYING or mode == Mode.LANDING:
-            if mode == Mode.LANDING:
+        if flying:
+            if mode == _LANDING:
                 self._landing_setpoint(now)
             elif self._vel_mode:
                 self._advance_velocity_setpoint()
@@ -338,9 +360,10 @@ class FlightLoop:
             self.controller.update(st, self.sp, t_s, self.dt, ctrl)
             self.allocator.allocate(ctrl, act)
             hal.escs.write(act.motors, True)
-            if hal.servos is not None:
-                hal.servos.write(act.servos)
-        elif mode == Mode.ARMED:
+            servos = hal.servos
+            if servos is not None:
+                servos.write(act.servos)
+        elif mode == _ARMED:
             idle = self._idle
             m_ = act.motors
             for i in range(len(m_)):
@@ -362,11 +385,12 @@ class FlightLoop:
                 for i in range(len(sv)):
                     sv[i] = 0.0
                 hal.servos.write(sv)
+        n = self.tick_count
         if out is not None:
             self._telemetry(now, int(mode))
-            if self.tick_count % self._health_div == 0:
+            if n % self._health_div == 0:
                 self._health(now)
-        self.tick_count += 1
+        self.tick_count = n + 1
 
     def _advance_velocity_setpoint(self) -> None:
         """Velocity target: integrate the setpoint so position and velocity agree."""
@@ -421,6 +445,17 @@ class FlightLoop:
         it = c.internals
         mo, sv = a.motors, a.servos
         self.seq = (self.seq + 1) & 0xFFFF
+        if self._telemetry_fast:
+            # the same fields as below, motors/servos zero-padded to 4 by star-unpacking
+            self.out.write(  # type: ignore[union-attr]
+                _S_TELEMETRY, _K_TELEMETRY, self.seq, now, mode, a.sat_flags,
+                st.flags, st.q_w, st.q_x, st.q_y, st.q_z, st.rate_x_rad_s, st.rate_y_rad_s,
+                st.rate_z_rad_s, st.pos_n_m, st.pos_e_m, st.pos_d_m, st.vel_n_m_s,
+                st.vel_e_m_s, st.vel_d_m_s, sp.pos_n_m, sp.pos_e_m, sp.pos_d_m, sp.yaw_rad,
+                c.thrust_n, c.tau_x_nm, c.tau_y_nm, c.tau_z_nm, *mo, *self._pad_motors, *sv,
+                *self._pad_servos, *it,
+            )
+            return
         self.out.write(  # type: ignore[union-attr]
             self._spec[Kind.TELEMETRY], Kind.TELEMETRY, self.seq, now, mode, a.sat_flags,
             st.flags, st.q_w, st.q_x, st.q_y, st.q_z, st.rate_x_rad_s, st.rate_y_rad_s,

@@ -17,7 +17,8 @@ from firmware.airframe import Esc, Servo
 class ServoModel:
     """One aileron servo. ``position`` (rad) is the surface deflection the airflow sees."""
 
-    __slots__ = ("spec", "limit", "position", "target", "pulse_us", "_alpha", "_max_step")
+    __slots__ = ("spec", "limit", "position", "target", "pulse_us", "_alpha", "_max_step",
+                 "_neutral", "_per_rad")
 
     def __init__(self, spec: Servo, limit_rad: float, physics_dt: float) -> None:
         self.spec = spec
@@ -27,12 +28,14 @@ class ServoModel:
         self.pulse_us = spec.pwm_neutral_us
         self._alpha = 1.0 - math.exp(-physics_dt / spec.time_constant_s)
         self._max_step = spec.rate_limit_rad_s * physics_dt
+        self._neutral = spec.pwm_neutral_us
+        self._per_rad = spec.pwm_us_per_rad
 
     def command(self, deflection_rad: float) -> None:
-        s = self.spec
-        pulse = round(s.pwm_neutral_us + deflection_rad * s.pwm_us_per_rad)
+        neutral, per_rad = self._neutral, self._per_rad
+        pulse = round(neutral + deflection_rad * per_rad)
         self.pulse_us = float(pulse)
-        d = (pulse - s.pwm_neutral_us) / s.pwm_us_per_rad
+        d = (pulse - neutral) / per_rad
         lim = self.limit
         self.target = lim if d > lim else (-lim if d < -lim else d)
 
@@ -49,20 +52,22 @@ class ServoModel:
 class EscModel:
     """One ESC: throttle to PWM pulse to commanded rotor speed (rad/s)."""
 
-    __slots__ = ("spec", "w_max", "pulse_us", "w_cmd")
+    __slots__ = ("spec", "w_max", "pulse_us", "w_cmd", "_min", "_span")
 
     def __init__(self, spec: Esc, w_max: float) -> None:
         self.spec = spec
         self.w_max = w_max
         self.pulse_us = spec.pwm_min_us
         self.w_cmd = 0.0
+        self._min = spec.pwm_min_us
+        self._span = spec.pwm_max_us - spec.pwm_min_us
 
     def command(self, throttle: float, armed: bool) -> None:
-        s = self.spec
         if not armed or not throttle > 0.0:  # also catches NaN
             throttle = 0.0
         elif throttle > 1.0:
             throttle = 1.0
-        pulse = round(s.pwm_min_us + throttle * (s.pwm_max_us - s.pwm_min_us))
+        lo, span = self._min, self._span
+        pulse = round(lo + throttle * span)
         self.pulse_us = float(pulse)
-        self.w_cmd = (pulse - s.pwm_min_us) / (s.pwm_max_us - s.pwm_min_us) * self.w_max
+        self.w_cmd = (pulse - lo) / span * self.w_max

@@ -139,8 +139,15 @@ class SimServos:
         self.models = models
 
     def write(self, deflections_rad: Sequence[float]) -> None:
-        for model, d in zip(self.models, deflections_rad, strict=False):
-            model.command(d if d == d else 0.0)  # NaN -> neutral
+        models = self.models
+        if len(models) == 2 and len(deflections_rad) >= 2:  # the MCR's pair, unrolled
+            d = deflections_rad[0]
+            models[0].command(d if d == d else 0.0)  # NaN -> neutral
+            d = deflections_rad[1]
+            models[1].command(d if d == d else 0.0)
+            return
+        for model, d in zip(models, deflections_rad, strict=False):
+            model.command(d if d == d else 0.0)
 
     def safe(self) -> None:
         for model in self.models:
@@ -163,7 +170,12 @@ class SimEscs:
 
     def write(self, throttle: Sequence[float], armed: bool) -> None:
         self.armed = armed
-        for model, t in zip(self.models, throttle, strict=False):
+        models = self.models
+        if len(models) == 2 and len(throttle) >= 2:  # the MCR's pair, unrolled
+            models[0].command(throttle[0], armed)
+            models[1].command(throttle[1], armed)
+            return
+        for model, t in zip(models, throttle, strict=False):
             model.command(t, armed)
 
     def safe(self) -> None:

@@ -210,45 +210,148 @@ class McrDynamics:
         return (an, ae, ad, qwd, qxd, qyd, qzd, pd_, qd_, rd_, w1d, w2d, sfx, sfy, sfz)
 
     def step(self, h: float) -> None:
-        """Advance the state by ``h`` seconds with RK4 (inputs held over the step)."""
-        vn, ve, vd = self.vn, self.ve, self.vd
-        qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
-        p, q, r, w1, w2 = self.p, self.q, self.r, self.w1, self.w2
-        d = self._deriv
-        k1 = d(vn, ve, vd, qw, qx, qy, qz, p, q, r, w1, w2)
+        """Advance the state by ``h`` seconds with classic RK4 (inputs held over the step).
+
+        The four stages evaluate the model of :meth:`_deriv` fused into one loop with the
+        parameters in locals: the same arithmetic without a call, a 15-tuple and ~50 tuple
+        indexings per stage (the step is the largest single cost of a SIL tick).
+        ``tests/sil/test_mcr_dynamics.py`` checks it against RK4 over :meth:`_deriv`.
+        """
+        kt, inv_2rho_a, lr, half_rho = self.kt, self.inv_2rho_a, self.lr, self.half_rho
+        half_s, fa, st, cd0, kk = (half_rho * self.fin_s, self.fin_a, self.fin_stall,
+                                   self.fin_cd0, self.fin_k)
+        d_pitch, d_roll = self.d_pitch, self.d_roll
+        m_inv, g = 1.0 / self.m, self.g
+        kd_xy, kd_z = half_rho * self.cda_xy, half_rho * self.cda_z  # fuselage drag / |v|
+        gn, ge, gd = self.ext_fn, self.ext_fe, self.ext_fd
+        ir, kq, tau_m, ns1, ns2, nlr = self.ir, self.kq, self.tau_m, -self.s1, -self.s2, -lr
+        s1, s2 = self.s1, self.s2
+        w1_cmd, w2_cmd = self.w1_cmd, self.w2_cmd
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        izz_iyy, ixx_izz, iyy_ixx = izz - iyy, ixx - izz, iyy - ixx
+        fin, atan2_, sqrt_ = self._fin, atan2, sqrt
+        # initial state; (vn..w2) is the stage's evaluation point
+        vn0, ve0, vd0 = self.vn, self.ve, self.vd
+        qw0, qx0, qy0, qz0 = self.qw, self.qx, self.qy, self.qz
+        p0, q0, r0, w10, w20 = self.p, self.q, self.r, self.w1, self.w2
+        vn, ve, vd, qw, qx, qy, qz, p, q, r, w1, w2 = (vn0, ve0, vd0, qw0, qx0, qy0, qz0,
+                                                       p0, q0, r0, w10, w20)
+        # weighted stage sums (k1 + 2 k2 + 2 k3 + k4) of every derivative, and of the
+        # stage velocities for the position (p' = v)
+        s_pn = s_pe = s_pd = s_vn = s_ve = s_vd = 0.0
+        s_qw = s_qx = s_qy = s_qz = s_p = s_q = s_r = s_w1 = s_w2 = 0.0
+        s_fx = s_fy = s_fz = 0.0
         hh = 0.5 * h
-        k2 = d(vn + hh * k1[0], ve + hh * k1[1], vd + hh * k1[2], qw + hh * k1[3],
-               qx + hh * k1[4], qy + hh * k1[5], qz + hh * k1[6], p + hh * k1[7],
-               q + hh * k1[8], r + hh * k1[9], w1 + hh * k1[10], w2 + hh * k1[11])
-        k3 = d(vn + hh * k2[0], ve + hh * k2[1], vd + hh * k2[2], qw + hh * k2[3],
-               qx + hh * k2[4], qy + hh * k2[5], qz + hh * k2[6], p + hh * k2[7],
-               q + hh * k2[8], r + hh * k2[9], w1 + hh * k2[10], w2 + hh * k2[11])
-        k4 = d(vn + h * k3[0], ve + h * k3[1], vd + h * k3[2], qw + h * k3[3],
-               qx + h * k3[4], qy + h * k3[5], qz + h * k3[6], p + h * k3[7],
-               q + h * k3[8], r + h * k3[9], w1 + h * k3[10], w2 + h * k3[11])
+        for wk, cn in ((1.0, hh), (2.0, hh), (2.0, h), (1.0, 0.0)):
+            # rotation body->NED (2 q_i q_j products; scaling by 2 is exact)
+            x2, y2, z2 = qx + qx, qy + qy, qz + qz
+            xx, yy, zz = qx * x2, qy * y2, qz * z2
+            xy, xz, yz = qx * y2, qx * z2, qy * z2
+            wx, wy, wz = qw * x2, qw * y2, qw * z2
+            r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
+            r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
+            r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
+            ub = r11 * vn + r21 * ve + r31 * vd
+            vb = r12 * vn + r22 * ve + r32 * vd
+            wb = r13 * vn + r23 * ve + r33 * vd
+            w1s, w2s = w1 * w1, w2 * w2
+            tc = kt * (w1s + w2s)
+            vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0  # eq. 8
+            az_ = vh - wb
+            # pitch pair (see _fin; the linear range inline)
+            ux = -(ub + q * lr)
+            v2 = ux * ux + az_ * az_
+            if v2 > 1e-9:
+                al = d_pitch + atan2_(ux, az_)
+                if -st <= al <= st:
+                    cl = fa * al
+                    cd = cd0 + cl * cl * kk
+                    qs = half_s * sqrt_(v2)
+                    fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
+                else:
+                    fpx, fpz = fin(ux, az_, d_pitch)
+            else:
+                fpx = fpz = 0.0
+            # roll pair
+            uy = -(vb - p * lr)
+            v2 = uy * uy + az_ * az_
+            if v2 > 1e-9:
+                al = atan2_(uy, az_) - d_roll
+                if -st <= al <= st:
+                    cl = fa * al
+                    cd = cd0 + cl * cl * kk
+                    qs = half_s * sqrt_(v2)
+                    fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
+                else:
+                    fry, frz = fin(uy, az_, -d_roll)
+            else:
+                fry = frz = 0.0
+            vmag = sqrt_(ub * ub + vb * vb + wb * wb)  # fuselage drag
+            kd = kd_xy * vmag
+            fx = fpx - kd * ub
+            fy = fry - kd * vb
+            fz = fpz + frz - kd_z * vmag * wb - tc
+            an = (r11 * fx + r12 * fy + r13 * fz + gn) * m_inv
+            ae = (r21 * fx + r22 * fy + r23 * fz + ge) * m_inv
+            ad = (r31 * fx + r32 * fy + r33 * fz + gd) * m_inv + g
+            w1d = (w1_cmd - w1) / tau_m
+            w2d = (w2_cmd - w2) / tau_m
+            hz = ir * (s1 * w1 + s2 * w2)
+            pd_ = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
+            qd_ = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
+            rd_ = (ns1 * (kq * w1s + ir * w1d) + ns2 * (kq * w2s + ir * w2d)
+                   - iyy_ixx * p * q) / izz
+            # q' = 1/2 q (x) (0, w): twice that here, the 1/2 is folded into the step sizes
+            qwd = -qx * p - qy * q - qz * r
+            qxd = qw * p + qy * r - qz * q
+            qyd = qw * q - qx * r + qz * p
+            qzd = qw * r + qx * q - qy * p
+            s_pn += wk * vn
+            s_pe += wk * ve
+            s_pd += wk * vd
+            s_vn += wk * an
+            s_ve += wk * ae
+            s_vd += wk * ad
+            s_qw += wk * qwd
+            s_qx += wk * qxd
+            s_qy += wk * qyd
+            s_qz += wk * qzd
+            s_p += wk * pd_
+            s_q += wk * qd_
+            s_r += wk * rd_
+            s_w1 += wk * w1d
+            s_w2 += wk * w2d
+            s_fx += wk * fx
+            s_fy += wk * fy
+            s_fz += wk * fz
+            if cn == 0.0:
+                break
+            vn, ve, vd = vn0 + cn * an, ve0 + cn * ae, vd0 + cn * ad
+            cq = 0.5 * cn
+            qw, qx, qy, qz = qw0 + cq * qwd, qx0 + cq * qxd, qy0 + cq * qyd, qz0 + cq * qzd
+            p, q, r = p0 + cn * pd_, q0 + cn * qd_, r0 + cn * rd_
+            w1, w2 = w10 + cn * w1d, w20 + cn * w2d
         h6 = h / 6.0
-        # position: integrate velocity with the same stages (p' = v)
-        self.pn += h6 * (6.0 * vn + h * (k1[0] + k2[0] + k3[0]))
-        self.pe += h6 * (6.0 * ve + h * (k1[1] + k2[1] + k3[1]))
-        self.pd += h6 * (6.0 * vd + h * (k1[2] + k2[2] + k3[2]))
-        self.vn = vn + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        self.ve = ve + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        self.vd = vd + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        qw += h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-        qx += h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-        qy += h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
-        qz += h6 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
-        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        self.pn += h6 * s_pn
+        self.pe += h6 * s_pe
+        self.pd += h6 * s_pd
+        self.vn = vn0 + h6 * s_vn
+        self.ve = ve0 + h6 * s_ve
+        self.vd = vd0 + h6 * s_vd
+        h12 = 0.5 * h6
+        qw, qx, qy, qz = qw0 + h12 * s_qw, qx0 + h12 * s_qx, qy0 + h12 * s_qy, qz0 + h12 * s_qz
+        n = 1.0 / sqrt_(qw * qw + qx * qx + qy * qy + qz * qz)
         self.qw, self.qx, self.qy, self.qz = qw * n, qx * n, qy * n, qz * n
-        self.p = p + h6 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
-        self.q = q + h6 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
-        self.r = r + h6 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
-        self.w1 = w1 + h6 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10])
-        self.w2 = w2 + h6 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11])
-        # specific force averaged over the step (RK4 weights), as a DLPF'd accelerometer sees it
-        self.sf_x = (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]) / 6.0
-        self.sf_y = (k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13]) / 6.0
-        self.sf_z = (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]) / 6.0
+        self.p = p0 + h6 * s_p
+        self.q = q0 + h6 * s_q
+        self.r = r0 + h6 * s_r
+        self.w1 = w10 + h6 * s_w1
+        self.w2 = w20 + h6 * s_w2
+        # specific force (body, what an accelerometer measures) averaged over the step with
+        # the RK4 weights, as a DLPF'd accelerometer sees it
+        self.sf_x = s_fx * m_inv / 6.0
+        self.sf_y = s_fy * m_inv / 6.0
+        self.sf_z = s_fz * m_inv / 6.0
         self.t_s += h
         if self.ground_enabled:
             self._ground()

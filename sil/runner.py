@@ -169,17 +169,32 @@ class Flight:
             self._evaluate_ground()
             return
         m, sc = self.backend.model, self.scenario
-        t = self.t_s
+        t = (self.backend.t_ns - self.release_ns) * 1e-9  # self.t_s
         roll, pitch, yaw = euler_from_quat(m.qw, m.qx, m.qy, m.qz)
         tol_a, tol_r = sc.angle_tol_deg * DEG, sc.rate_tol_deg_s * DEG
-        for ax, ang, rate in zip(self.axes, (roll, pitch, yaw), (m.p, m.q, m.r), strict=True):
-            a = abs(ang)
-            if a > tol_a or abs(rate) > tol_r:
-                ax.last_bad_s = t
-            ad = a * RAD2DEG
-            if ad > ax.max_abs_deg:
-                ax.max_abs_deg = ad
-            ax.final_abs_deg = ad
+        ax_r, ax_p, ax_y = self.axes
+        # per axis: outside the tolerance (angle or rate) now, largest and last |angle|
+        a = abs(roll)
+        if a > tol_a or abs(m.p) > tol_r:
+            ax_r.last_bad_s = t
+        ad = a * RAD2DEG
+        if ad > ax_r.max_abs_deg:
+            ax_r.max_abs_deg = ad
+        ax_r.final_abs_deg = ad
+        a = abs(pitch)
+        if a > tol_a or abs(m.q) > tol_r:
+            ax_p.last_bad_s = t
+        ad = a * RAD2DEG
+        if ad > ax_p.max_abs_deg:
+            ax_p.max_abs_deg = ad
+        ax_p.final_abs_deg = ad
+        a = abs(yaw)
+        if a > tol_a or abs(m.r) > tol_r:
+            ax_y.last_bad_s = t
+        ad = a * RAD2DEG
+        if ad > ax_y.max_abs_deg:
+            ax_y.max_abs_deg = ad
+        ax_y.final_abs_deg = ad
         err = abs(m.pd - self.set_down_m)
         self.alt_err_final = err
         if t >= sc.settle_by_s:

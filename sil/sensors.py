@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import math
 import random
+from collections import deque
 from dataclasses import dataclass
 
-from hal.frames import quat_rotate_inverse
 from hal.types import BaroSample, ImuSample, MagSample, PositionSample, sim_device_id
 from sil.mcr_dynamics import McrDynamics
 
 DEG = math.pi / 180.0
+_ZEROS6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +107,14 @@ class NormalStream:
         self._i = i + 6
         return self._buf[i:i + 6]
 
+    def take12(self) -> list[float]:
+        """Twelve deviates at once (the same sequence as two :meth:`take6`)."""
+        i = self._i
+        if i + 12 > self._n:
+            return [self() for _ in range(12)]
+        self._i = i + 12
+        return self._buf[i:i + 12]
+
 
 def _quantize(v: float, lsb: float, limit: float) -> float:
     if v > limit:
@@ -142,34 +151,40 @@ class ImuModel:
     def sample(self, t_ns: int) -> ImuSample:
         m, s, n = self.model, self.spec, self.normal
         gb, ab = self.gb, self.ab
-        if self.gw:
-            gw, aw = self.gw, self.aw
-            w = n.take6()
-            gb[0] += gw * w[0]
-            gb[1] += gw * w[1]
-            gb[2] += gw * w[2]
-            ab[0] += aw * w[3]
-            ab[1] += aw * w[4]
-            ab[2] += aw * w[5]
-        gx, gy, gz = m.p + gb[0], m.q + gb[1], m.r + gb[2]
-        ax, ay, az = m.sf_x + ab[0], m.sf_y + ab[1], m.sf_z + ab[2]
-        if self.gn:
-            gn, an = self.gn, self.an
-            w = n.take6()
-            gx += gn * w[0]
-            gy += gn * w[1]
-            gz += gn * w[2]
-            ax += an * w[3]
-            ay += an * w[4]
-            az += an * w[5]
-        for eff in self.effects:
-            dgx, dgy, dgz, dax, day, daz = eff(m, t_ns)
-            gx += dgx
-            gy += dgy
-            gz += dgz
-            ax += dax
-            ay += day
-            az += daz
+        gn, an, gw, aw = self.gn, self.an, self.gw, self.aw
+        gx, gy, gz = m.p, m.q, m.r
+        ax, ay, az = m.sf_x, m.sf_y, m.sf_z
+        if gw and gn:  # the default: walk then white noise, one block of 12 deviates
+            w0, w1, w2, w3, w4, w5, v0, v1, v2, v3, v4, v5 = n.take12()
+        else:
+            w0, w1, w2, w3, w4, w5 = n.take6() if gw else _ZEROS6
+            v0, v1, v2, v3, v4, v5 = n.take6() if gn else _ZEROS6
+        if gw:
+            b0, b1, b2 = gb[0] + gw * w0, gb[1] + gw * w1, gb[2] + gw * w2
+            gb[0], gb[1], gb[2] = b0, b1, b2
+            c0, c1, c2 = ab[0] + aw * w3, ab[1] + aw * w4, ab[2] + aw * w5
+            ab[0], ab[1], ab[2] = c0, c1, c2
+        else:
+            b0, b1, b2 = gb
+            c0, c1, c2 = ab
+        gx, gy, gz = gx + b0, gy + b1, gz + b2
+        ax, ay, az = ax + c0, ay + c1, az + c2
+        if gn:
+            gx += gn * v0
+            gy += gn * v1
+            gz += gn * v2
+            ax += an * v3
+            ay += an * v4
+            az += an * v5
+        if self.effects:
+            for eff in self.effects:
+                dgx, dgy, dgz, dax, day, daz = eff(m, t_ns)
+                gx += dgx
+                gy += dgy
+                gz += dgz
+                ax += dax
+                ay += day
+                az += daz
         gl, gr, al, ar = s.gyro_lsb, s.gyro_range, s.accel_lsb, s.accel_range
         # quantise to the LSB, saturate at full scale (inline _quantize: hot path)
         gx = round((gr if gx > gr else (-gr if gx < -gr else gx)) / gl) * gl
@@ -197,19 +212,30 @@ class MagModel:
 
     def sample(self, t_ns: int) -> MagSample:
         m, s = self.model, self.spec
-        bx, by, bz = quat_rotate_inverse(m.qw, m.qx, m.qy, m.qz, s.field_n, s.field_e, s.field_d)
+        # the Earth field into the body frame, q* v q (hal.frames.quat_rotate_inverse inline)
+        w, x, y, z = m.qw, -m.qx, -m.qy, -m.qz
+        vx, vy, vz = s.field_n, s.field_e, s.field_d
+        tx = 2.0 * (y * vz - z * vy)
+        ty = 2.0 * (z * vx - x * vz)
+        tz = 2.0 * (x * vy - y * vx)
+        bx = vx + w * tx + (y * tz - z * ty)
+        by = vy + w * ty + (z * tx - x * tz)
+        bz = vz + w * tz + (x * ty - y * tx)
         hi, ex = self.hard_iron, self.extra
         bx += hi[0] + ex[0]
         by += hi[1] + ex[1]
         bz += hi[2] + ex[2]
         if s.noise:
-            g = self.rng.gauss
-            bx += g(0.0, s.noise_gauss)
-            by += g(0.0, s.noise_gauss)
-            bz += g(0.0, s.noise_gauss)
+            g, sd = self.rng.gauss, s.noise_gauss
+            bx += g(0.0, sd)
+            by += g(0.0, sd)
+            bz += g(0.0, sd)
         lsb = s.lsb_gauss
-        sample = MagSample(t_ns, self.device_id, _quantize(bx, lsb, 48.0), _quantize(by, lsb, 48.0),
-                           _quantize(bz, lsb, 48.0))
+        # quantise, saturate at +-48 gauss (inline _quantize)
+        bx = round((48.0 if bx > 48.0 else (-48.0 if bx < -48.0 else bx)) / lsb) * lsb
+        by = round((48.0 if by > 48.0 else (-48.0 if by < -48.0 else by)) / lsb) * lsb
+        bz = round((48.0 if bz > 48.0 else (-48.0 if bz < -48.0 else bz)) / lsb) * lsb
+        sample = MagSample(t_ns, self.device_id, bx, by, bz)
         self.latest = sample
         return sample
 
@@ -254,27 +280,28 @@ class PositionModel:
         self.rng = random.Random(seed * 7919 + 4)
         self.device_id = sim_device_id(4)
         self.latency_ns = int(round(spec.latency_s * 1e9))
-        self._pending: list[PositionSample] = []  # in flight, oldest first (sim side)
+        self._pending: deque[PositionSample] = deque()  # in flight, oldest first (sim side)
         self.latest: PositionSample | None = None
 
     def measure(self, t_ns: int) -> None:
         m, s = self.model, self.spec
         n, e, d = m.pn, m.pe, m.pd
         if s.noise:
-            g = self.rng.gauss
-            n += g(0.0, s.noise_m)
-            e += g(0.0, s.noise_m)
-            d += g(0.0, s.noise_m)
+            g, sd = self.rng.gauss, s.noise_m
+            n += g(0.0, sd)
+            e += g(0.0, sd)
+            d += g(0.0, sd)
         self._pending.append(
             PositionSample(t_ns, t_ns + self.latency_ns, self.device_id, n, e, d, s.noise_m)
         )
 
     def deliver(self, now_ns: int) -> PositionSample | None:
         """The newest sample whose latency has elapsed at ``now_ns``."""
-        out = None
         pend = self._pending
+        if not pend or pend[0].received_ns > now_ns:
+            return None
+        out = pend.popleft()
         while pend and pend[0].received_ns <= now_ns:
-            out = pend.pop(0)
-        if out is not None:
-            self.latest = out
+            out = pend.popleft()
+        self.latest = out
         return out

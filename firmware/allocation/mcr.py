@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-import math
+from math import sqrt
 
 from firmware.airframe import Vehicle
 from firmware.allocation import SAT_MOTOR, SAT_PITCH, SAT_ROLL, SAT_THRUST, SAT_YAW
@@ -32,6 +32,7 @@ class McrAllocator:
         self.s1 = float(ro.spin_upper)
         self.wmax = ro.max_speed_rad_s
         self.w2max = self.wmax * self.wmax
+        self.inv_wmax = 1.0 / self.wmax
         self.w2idle = (idle_frac * self.wmax) ** 2
         self.eff = fins.lever_arm_m * fins.area_m2 * fins.lift_slope_per_rad / (
             4.0 * ro.disc_area_m2)  # torque per (rad * N of thrust)
@@ -42,15 +43,17 @@ class McrAllocator:
 
     def allocate(self, cmd: ControlOutput, out: ActuatorCommand) -> None:
         flags = 0
+        tmax = self.tmax
         thrust = cmd.thrust_n
         if not thrust > 0.0:  # also NaN
             thrust = 0.0
             flags |= SAT_THRUST
-        elif thrust > self.tmax:
-            thrust = self.tmax
+        elif thrust > tmax:
+            thrust = tmax
             flags |= SAT_THRUST
         # ailerons, effectiveness scheduled with v_h of the commanded thrust
-        k = self.eff * max(thrust, 0.05 * self.tmax)
+        t_min = 0.05 * tmax
+        k = self.eff * (thrust if thrust >= t_min else t_min)
         dmax = self.dmax
         dr = cmd.tau_x_nm / k
         dp = cmd.tau_y_nm / k
@@ -67,25 +70,31 @@ class McrAllocator:
         self.achieved_tau_x = dr * k
         self.achieved_tau_y = dp * k
         # rotors: sum of squares from thrust, difference from yaw
-        s = thrust / self.kt  # w1^2 + w2^2
-        half = 0.5 * s
-        if half < self.w2idle:
-            half = self.w2idle
+        w2idle, w2max = self.w2idle, self.w2max
+        half = 0.5 * (thrust / self.kt)  # (w1^2 + w2^2) / 2
+        if half < w2idle:
+            half = w2idle
             flags |= SAT_MOTOR
-        diff = -self.s1 * cmd.tau_z_nm / self.kq if cmd.tau_z_nm == cmd.tau_z_nm else 0.0
-        room = min(half - self.w2idle, self.w2max - half)
+        tau_z = cmd.tau_z_nm
+        diff = -self.s1 * tau_z / self.kq if tau_z == tau_z else 0.0
+        room = half - w2idle
+        if w2max - half < room:
+            room = w2max - half
         if room < 0.0:
             room = 0.0
-        if diff > 2.0 * room or diff < -2.0 * room:
-            diff = 2.0 * room if diff > 0.0 else -2.0 * room
+        room2 = 2.0 * room
+        if diff > room2 or diff < -room2:
+            diff = room2 if diff > 0.0 else -room2
             flags |= SAT_YAW
         w1s = half + 0.5 * diff
         w2s = half - 0.5 * diff
-        inv = 1.0 / self.wmax
-        out.motors[0] = math.sqrt(w1s if w1s > 0.0 else 0.0) * inv
-        out.motors[1] = math.sqrt(w2s if w2s > 0.0 else 0.0) * inv
-        out.servos[0] = dr
-        out.servos[1] = dp
+        inv = self.inv_wmax
+        mo = out.motors
+        mo[0] = sqrt(w1s if w1s > 0.0 else 0.0) * inv
+        mo[1] = sqrt(w2s if w2s > 0.0 else 0.0) * inv
+        sv = out.servos
+        sv[0] = dr
+        sv[1] = dp
         out.sat_flags = flags
 
 

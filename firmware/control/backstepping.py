@@ -46,12 +46,15 @@ sideslip rolls the vehicle into it); ``N_bar = 0`` (no yaw aerodynamic moment in
 from __future__ import annotations
 
 import math
+from math import cos, sin, sqrt
 
 from firmware.airframe import Vehicle
 from firmware.state import ControlOutput, EstimatorState, Setpoint
 from hal.frames import euler_rates
 
 _MAX_TILT = 1.0  # rad: the chain's tan() terms are kept away from +-90 deg
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
 
 
 class BacksteppingChain:
@@ -170,80 +173,88 @@ class McrBacksteppingController:
         phi = est.roll_rad
         theta = -est.pitch_rad
         psi = -est.yaw_rad
-        p_b, q_b, r_b = est.rate_x_rad_s, -est.rate_y_rad_s, -est.rate_z_rad_s
+        rate_x, rate_y = est.rate_x_rad_s, est.rate_y_rad_s
+        p_b, q_b, r_b = rate_x, -rate_y, -est.rate_z_rad_s
         tmax = _MAX_TILT
         phi_c = tmax if phi > tmax else (-tmax if phi < -tmax else phi)
         theta_c = tmax if theta > tmax else (-tmax if theta < -tmax else theta)
         phid, thetad, psid = euler_rates(phi_c, theta_c, p_b, q_b, r_b)
         # heading frame: rotate the horizontal errors by -psi (paper frame: x north, y west)
-        cpsi, spsi = math.cos(psi), math.sin(psi)
+        cpsi, spsi = cos(psi), sin(psi)
+        vn, ve, vd = est.vel_n_m_s, est.vel_e_m_s, est.vel_d_m_s
         ex_n = est.pos_n_m - sp.pos_n_m
         ey_w = -(est.pos_e_m - sp.pos_e_m)
-        vx_n, vy_w = est.vel_n_m_s, -est.vel_e_m_s
+        vx_n, vy_w = vn, -ve
         x1 = cpsi * ex_n + spsi * ey_w
         y1 = -spsi * ex_n + cpsi * ey_w
         x2 = cpsi * vx_n + spsi * vy_w
         y2 = -spsi * vx_n + cpsi * vy_w
 
-        # reference derivatives in the heading frame (paper y = -east)
-        rx1 = cpsi * sp.vel_n_m_s - spsi * sp.vel_e_m_s
-        ry1 = -spsi * sp.vel_n_m_s - cpsi * sp.vel_e_m_s
-        rx2 = cpsi * sp.acc_n_m_s2 - spsi * sp.acc_e_m_s2
-        ry2 = -spsi * sp.acc_n_m_s2 - cpsi * sp.acc_e_m_s2
-        rx3 = cpsi * sp.jerk_n - spsi * sp.jerk_e
-        ry3 = -spsi * sp.jerk_n - cpsi * sp.jerk_e
-        rx4 = cpsi * sp.snap_n - spsi * sp.snap_e
-        ry4 = -spsi * sp.snap_n - cpsi * sp.snap_e
+        # reference derivatives in the heading frame (paper y = -east); the higher ones are
+        # zero unless a trajectory sets them (hover, position and velocity targets)
+        sn, se = sp.vel_n_m_s, sp.vel_e_m_s
+        rx1 = cpsi * sn - spsi * se
+        ry1 = -spsi * sn - cpsi * se
+        an_, ae_, jn, je, qn, qe = (sp.acc_n_m_s2, sp.acc_e_m_s2, sp.jerk_n, sp.jerk_e,
+                                    sp.snap_n, sp.snap_e)
+        if an_ or ae_ or jn or je or qn or qe:
+            rx2 = cpsi * an_ - spsi * ae_
+            ry2 = -spsi * an_ - cpsi * ae_
+            rx3 = cpsi * jn - spsi * je
+            ry3 = -spsi * jn - cpsi * je
+            rx4 = cpsi * qn - spsi * qe
+            ry4 = -spsi * qn - cpsi * qe
+        else:
+            rx2 = ry2 = rx3 = ry3 = rx4 = ry4 = 0.0
         # altitude, eq. 14 (z up): z - z_d = -(down - down_d)
         ez = -(est.pos_d_m - sp.pos_d_m)
-        ezd = -(est.vel_d_m_s - sp.vel_d_m_s)
+        ezd = -(vd - sp.vel_d_m_s)
         l_m = self.l_prev / m
         y_m = self.y_prev / m
-        cth, sth = math.cos(theta_c), math.sin(theta_c)
-        cos_tilt = math.cos(phi_c) * cth
+        cth, sth = cos(theta_c), sin(theta_c)
+        cos_tilt = cos(phi_c) * cth
         acc = -self.kz1 * ez - self.kz2 * ezd - sp.acc_d_m_s2
         thrust = m * (acc - l_m * sth + g) / (cos_tilt * (1.0 - self.kappa))
         if thrust < 0.0:
             thrust = 0.0
         self.thrust = thrust
+        lon, lat = self.lon, self.lat
         # longitudinal, eqs. 16-22 (x3 = theta, x4 = theta')
         f, fp, fpp = f_longitudinal(theta_c, l_m, g)
-        u_theta = self.lon.update(x1, x2, thetad, f, fp, fpp, 0.0, rx1, rx2, rx3, rx4)
+        u_theta = lon.update(x1, x2, thetad, f, fp, fpp, 0.0, rx1, rx2, rx3, rx4)
         # lateral, eqs. 25-26 (x3 = phi, x4 = phi'); y axis of the paper points west/left
         f, fp, fpp = f_lateral(phi_c, y_m, g)
-        u_phi = self.lat.update(y1, y2, phid, f, fp, fpp, 0.0, ry1, ry2, ry3, ry4)
+        u_phi = lat.update(y1, y2, phid, f, fp, fpp, 0.0, ry1, ry2, ry3, ry4)
         # aerodynamic moments of the fins (eq. 9's L_bar, M_bar): the flow angle at the fins
         # from the body velocity and rates, -(u + q l_r)/v_h, times 1/2 rho v_h^2 S a l_r
         # (v_h of eq. 8). Computed in FRD, then mapped to the paper frame.
-        vh = math.sqrt(thrust / self.rho_a2) if thrust > 0.0 else 0.0
+        vh = sqrt(thrust / self.rho_a2) if thrust > 0.0 else 0.0
         qw_, qx_, qy_, qz_ = est.q_w, est.q_x, est.q_y, est.q_z
-        vn, ve, vd = est.vel_n_m_s, est.vel_e_m_s, est.vel_d_m_s
         ub = ((1.0 - 2.0 * (qy_ * qy_ + qz_ * qz_)) * vn + 2.0 * (qx_ * qy_ + qw_ * qz_) * ve
               + 2.0 * (qx_ * qz_ - qw_ * qy_) * vd)
         vb = (2.0 * (qx_ * qy_ - qw_ * qz_) * vn + (1.0 - 2.0 * (qx_ * qx_ + qz_ * qz_)) * ve
               + 2.0 * (qy_ * qz_ + qw_ * qx_) * vd)
         lr = self.lr
         kd = self.damp_v * vh
-        mx_aero = kd * (vb - est.rate_x_rad_s * lr)
-        my_aero = -kd * (ub + est.rate_y_rad_s * lr)
+        mx_aero = kd * (vb - rate_x * lr)
+        my_aero = -kd * (ub + rate_y * lr)
         l_bar = mx_aero
         m_bar = -my_aero
-        tau_theta = self.iyy * u_theta - m_bar  # eq. 12
-        tau_phi = self.ixx * u_phi - l_bar
+        iyy_u, ixx_u = self.iyy * u_theta, self.ixx * u_phi
+        tau_theta = iyy_u - m_bar  # eq. 12
+        tau_phi = ixx_u - l_bar
         epsi = psi - (-sp.yaw_rad)
-        epsi = (epsi + math.pi) % (2.0 * math.pi) - math.pi
+        epsi = (epsi + _PI) % _TWO_PI - _PI
         # eq. 27
         tau_psi = self.izz * (-self.kpsi1 * epsi - self.kpsi2 * (psid + sp.yaw_rate_rad_s))
         # total fin forces (control + aerodynamic part): L = I_yy u_theta / l_r, Y likewise
-        self.l_prev = self.iyy * u_theta / lr
-        self.y_prev = self.ixx * u_phi / lr
+        self.l_prev = iyy_u / lr
+        self.y_prev = ixx_u / lr
         out.thrust_n = thrust
         out.tau_x_nm = tau_phi
         out.tau_y_nm = -tau_theta
         out.tau_z_nm = -tau_psi
-        lon, lat, it = self.lon, self.lat, out.internals
-        it[0], it[1], it[2], it[3] = lon.e1, lon.e2, lon.e3, lon.e4
-        it[4], it[5], it[6], it[7] = lat.e1, lat.e2, lat.e3, lat.e4
-        it[8], it[9], it[10] = lon.x2v, lon.d1v, lon.d2v
-        it[11], it[12], it[13] = lat.x2v, lat.d1v, lat.d2v
-        it[14], it[15] = lon.v, lat.v
+        # internals for telemetry: (e1..e4) lon, lat; (x2v, d1v, d2v) lon, lat; V lon, lat
+        out.internals[:16] = (lon.e1, lon.e2, lon.e3, lon.e4, lat.e1, lat.e2, lat.e3, lat.e4,
+                              lon.x2v, lon.d1v, lon.d2v, lat.x2v, lat.d1v, lat.d2v, lon.v,
+                              lat.v)

@@ -126,3 +126,40 @@ def test_tilted_thrust_accelerates_horizontally():
     spin(m, m.hover_speed())
     m.step(0.002)
     assert m.vn < 0.0  # nose up tilts the thrust backwards (south)
+
+
+def _rk4_over_deriv(m, h):
+    """Textbook RK4 over the readable model ``McrDynamics._deriv`` (the reference the
+    fused ``step`` must reproduce), position from the stage velocities."""
+    x0 = (m.vn, m.ve, m.vd, m.qw, m.qx, m.qy, m.qz, m.p, m.q, m.r, m.w1, m.w2)
+    k1 = m._deriv(*x0)
+    k2 = m._deriv(*(a + 0.5 * h * b for a, b in zip(x0, k1, strict=False)))
+    k3 = m._deriv(*(a + 0.5 * h * b for a, b in zip(x0, k2, strict=False)))
+    k4 = m._deriv(*(a + h * b for a, b in zip(x0, k3, strict=False)))
+    comb = [(a + 2.0 * b + 2.0 * c + d) / 6.0 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)]
+    x = [a + h * k for a, k in zip(x0, comb, strict=False)]
+    pos = [p + h * v0 + h * h / 6.0 * (a + b + c)
+           for p, v0, a, b, c in zip((m.pn, m.pe, m.pd), x0[:3], k1[:3], k2[:3], k3[:3],
+                                     strict=True)]
+    n = math.sqrt(sum(q * q for q in x[3:7]))
+    x[3:7] = [q / n for q in x[3:7]]
+    return pos + x + comb[12:15]
+
+
+STATE = ("pn", "pe", "pd", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "p", "q", "r", "w1", "w2",
+         "sf_x", "sf_y", "sf_z")
+
+
+@pytest.mark.parametrize("d_pitch", [0.05, 0.6])  # linear lift, and past the fin's stall
+def test_fused_step_is_rk4_over_the_reference_model(d_pitch):
+    m = McrDynamics(vehicle())
+    m.set_attitude(*quat_from_euler(-0.17, 0.08, 0.3))
+    m.w1, m.w1_cmd, m.w2, m.w2_cmd = 800.0, 860.0, 790.0, 700.0
+    m.vn, m.ve, m.vd, m.p, m.q, m.r = 1.0, -0.5, 0.3, 0.4, -0.3, 0.2
+    m.d_roll, m.d_pitch = -0.1, d_pitch
+    m.ext_fn, m.ext_fe, m.ext_fd = 0.1, -0.2, 0.05
+    for _ in range(50):
+        expected = _rk4_over_deriv(m, 0.002)
+        m.step(0.002)
+        for name, want in zip(STATE, expected, strict=True):
+            assert getattr(m, name) == pytest.approx(want, rel=1e-12, abs=1e-12), name
