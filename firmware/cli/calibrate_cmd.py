@@ -5,9 +5,9 @@ magnetometer and battery sample), then fit it offline and write the result into 
 parameter file the companion loads at start-up:
 
 * ``accel``: six-position accelerometer offset and scale (CAL_ACC_OFF_*, CAL_ACC_SCL_*).
-  Hold the disarmed vehicle still for >= 1 s in each of six poses, in any order: level,
-  upside down, nose up, nose down, left side down, right side down. The poses are found
-  automatically (stillness detector on the raw IMU samples).
+  Hold the disarmed vehicle still for about 2 s (>= 1 s of stillness counts) in each of
+  six poses, in any order: level, upside down, nose up, nose down, left side down, right
+  side down. The poses are found automatically (stillness detector on the raw IMU samples).
 * ``mag``: magnetometer hard iron (CAL_MAG_OFF_*) and soft iron (CAL_MAG_SI_*): turn the
   disarmed vehicle slowly through all orientations (every face up, a full turn about each
   axis), away from steel. The motor-current term already in the parameter file

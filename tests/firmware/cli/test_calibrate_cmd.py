@@ -201,6 +201,6 @@ def test_help_documents_the_procedures(capsys):
         main(["calibrate", "accel", "--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for word in ("six poses", "upside down", "--dry-run", "--params", "MCR_STATE_DIR",
+    for word in ("still for about 2 s", "upside down", "--dry-run", "--params", "MCR_STATE_DIR",
                  "/var/lib/mcr/params.txt"):
         assert word in out, word
