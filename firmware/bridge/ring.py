@@ -27,6 +27,7 @@ from __future__ import annotations
 import mmap
 import struct
 import sys
+from collections.abc import Sequence
 
 from firmware.bridge.records import RECORD_SIZE
 
@@ -164,6 +165,67 @@ class RingReader:
     def pending(self) -> int:
         w = self._w[_COUNT]
         return (w - self._n) & MASK
+
+    def read_batch(self, max_records: int = 1 << 30) -> tuple[bytes, Sequence[int]]:
+        """The next complete records in one copy: ``(data, offsets)``, the payload of each
+        (``slot_size - 4`` bytes) at ``data[off:]``, oldest first; ``(b"", ())`` if none.
+
+        Same sequence lock and drop accounting as :meth:`read`, for a run of slots at once:
+        every slot's ``seq`` is loaded before the copy (one strided load) and again after it,
+        and a record is kept only if both equal ``2n+2``. Stops at the end of the buffer (the
+        next call goes on from slot 0), at ``max_records``, or before a record that is being
+        written. The payloads stay ``slot_size`` apart in ``data`` unless records were lost
+        in the middle (then ``offsets`` skips them).
+        """
+        while True:
+            w = self._w[_COUNT]
+            n = self._n
+            behind = (w - n) & MASK
+            if behind == 0 or max_records <= 0:
+                return b"", ()
+            fence()  # count read before the slots it announces
+            if behind > self._cap:
+                skip = behind - self._cap
+                self.dropped += skip
+                n = self._n = (n + skip) & MASK
+                behind = self._cap
+            slot = self._slot
+            first = n % self._cap
+            m = min(behind, max_records, self._cap - first)
+            off = HEADER_SIZE + first * slot
+            end = off + m * slot
+            words = self._w
+            stride = slot >> 2
+            s1 = words[off >> 2:end >> 2:stride].tolist()
+            fence()  # seq words read before the payloads
+            data = bytes(self._buf[off:end])
+            fence()  # payloads read before the second seq read
+            s2 = words[off >> 2:end >> 2:stride].tolist()
+            lo = 2 * n + 2
+            hi = lo + 2 * m
+            want = list(range(lo, hi, 2)) if hi <= MASK + 1 else [x & MASK for x in
+                                                                  range(lo, hi, 2)]
+            if s1 == want and s2 == want:  # the common case: all complete, none overwritten
+                self._n = (n + m) & MASK
+                return data, range(4, m * slot, slot)
+            kept: list[int] = []
+            busy = False
+            for k in range(m):
+                a = s1[k]
+                wk = want[k]
+                if a == wk and s2[k] == wk:
+                    kept.append(k * slot + 4)
+                elif a == (wk - 1) & MASK:
+                    busy = True  # record n+k is being written right now
+                    break
+                else:  # a newer lap overwrote (or is overwriting) record n+k: it is lost
+                    self.torn += a == wk
+                    self.dropped += 1
+                n = (n + 1) & MASK
+            self._n = n
+            if kept or busy:
+                return data, kept
+            # every record of this run was lost: go on with the next run
 
     def read(self) -> bytes | None:
         """The next record's payload (slot_size - 4 bytes), or None if there is none yet."""

@@ -32,7 +32,7 @@ import os
 import re
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
@@ -42,6 +42,7 @@ from firmware.bridge.records import SPECS, TELEMETRY_FIELDS, Kind
 from firmware.companion.service import CommandSink
 from firmware.logs import schemas as S
 from firmware.logs.build import build_id
+from firmware.logs.mcap_format import MSG_HEAD
 from firmware.logs.mcap_writer import McapWriter
 from firmware.logs.protobuf import FlatCodec, encode
 from firmware.params import ParamTable
@@ -175,6 +176,7 @@ class McapLogger:
         self.status = LoggerStatus()
         self._writer: McapWriter | None = None
         self._handlers: dict[int, Callable[[int, tuple[object, ...]], None]] = {}
+        self._fast: dict[int, _RecordEncoder] = {}  # kind id -> precompiled encoder
         self._seq: dict[int, int] = {}
         self._now = 0
         self._last_flush = 0
@@ -226,10 +228,55 @@ class McapLogger:
         try:
             handler(timestamp_ns, values)
         except (struct.error, TypeError, ValueError, IndexError) as exc:
-            self.status.bad_records += 1
-            if not self._reported_bad:
-                self._reported_bad = True
-                self._log(timestamp_ns, 3, f"unloggable {Kind(kind).name} record: {exc}")
+            self._bad(kind, timestamp_ns, exc)
+
+    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]) -> None:
+        """A run of raw ring records (:class:`firmware.companion.service.BatchService`):
+        the same messages as :meth:`on_record` of each, built with one precompiled struct
+        per record (``firmware.bridge.records`` layout -> MCAP Message record)."""
+        if self._writer is None or self.status.state == LogState.CLOSED:
+            return
+        fast = self._fast
+        chunk = self._chunk
+        tel = _TELEMETRY
+        pose_period = self._pose_period_ns
+        t = self._now
+        for off, k in zip(offsets, kinds, strict=True):
+            enc = fast.get(k)
+            if enc is None:  # EVENT, PARAM_SET ...: the general path
+                fields = SPECS[k].struct.unpack_from(data, off)  # type: ignore[index]
+                t = fields[2]
+                self.on_record(Kind(k), t, fields[3:])
+                continue
+            unpack, pack, args, ap = enc
+            values = unpack(data, off)  # (timestamp_ns, fields ...)
+            args[5::2] = values  # publish_time, then each field's value after its tag
+            t = args[4] = values[0]
+            seq = args[3]
+            args[3] = (seq + 1) & 0xFFFFFFFF
+            try:
+                rec = pack(*args)
+            except struct.error as exc:  # a negative timestamp ...
+                args[3] = seq
+                self._now = t
+                self._bad(k, t, exc)
+                continue
+            ap(t)
+            ap(len(chunk))
+            chunk += rec
+            if k == tel:
+                if values[1 + _MODE_IDX] != self._last_mode:
+                    self._mode_change(t, values[1 + _MODE_IDX])  # type: ignore[arg-type]
+                if pose_period and t - self._last_pose >= pose_period:
+                    self._last_pose = t
+                    self._pose(t, *(values[1 + i] for i in _POSE_IDX))  # type: ignore[arg-type]
+        self._now = t
+
+    def _bad(self, kind: int, t: int, exc: Exception) -> None:
+        self.status.bad_records += 1
+        if not self._reported_bad:
+            self._reported_bad = True
+            self._log(t, 3, f"unloggable {Kind(kind).name} record: {exc}")
 
     def poll(self, now_ns: int) -> None:
         if self._writer is None:
@@ -308,8 +355,13 @@ class McapLogger:
             cid = w.add_channel(S.topic_of(kind), "protobuf", sid,
                                 {"record": kind.name, "fields": ",".join(spec.fields)})
             codec = S.record_codec(kind)
-            self._handlers[kind] = self._flat_handler(cid, codec) if codec is not None \
-                else self._generic_handler(cid, m)
+            if codec is None:
+                self._handlers[kind] = self._generic_handler(cid, m)
+                continue
+            enc = _record_encoder(spec.fmt, codec, cid, w)
+            self._handlers[kind] = _record_handler(enc, w)
+            if kind not in _GENERAL_KINDS:
+                self._fast[int(kind)] = enc
         self._log_cid = w.add_channel(
             S.LOG_TOPIC, "protobuf", w.add_schema("foxglove.Log", "protobuf",
                                                   S.schema_bytes(S.LOG_FILE)))
@@ -322,21 +374,17 @@ class McapLogger:
         self._status_cid = w.add_channel(
             S.LOGGER_TOPIC, "protobuf", w.add_schema("mcr.LoggerStatus", "protobuf",
                                                      S.schema_bytes(S.LOGGER_FILE)))
+        self._chunk = w.message_sink(self._pose_cid)[0]
         tele = self._handlers[Kind.TELEMETRY]
-        idx = [TELEMETRY_FIELDS.index(n) for n in
-               ("mode", "q_w", "q_x", "q_y", "q_z", "pos_n_m", "pos_e_m", "pos_d_m")]
 
         def telemetry(t: int, values: tuple[object, ...]) -> None:
             tele(t, values)
-            mode = values[idx[0]]
+            mode = values[_MODE_IDX]
             if mode != self._last_mode:
-                if self._last_mode >= 0:
-                    self._log(t, 2, f"mode {_mode_text(self._last_mode)} -> "
-                                    f"{_mode_text(mode)}")  # type: ignore[arg-type]
-                self._last_mode = mode  # type: ignore[assignment]
+                self._mode_change(t, mode)  # type: ignore[arg-type]
             if self._pose_period_ns and t - self._last_pose >= self._pose_period_ns:
                 self._last_pose = t
-                self._pose(t, *(values[i] for i in idx[1:]))  # type: ignore[arg-type]
+                self._pose(t, *(values[i] for i in _POSE_IDX))  # type: ignore[arg-type]
 
         self._handlers[Kind.TELEMETRY] = telemetry
         event = self._handlers[Kind.EVENT]
@@ -367,19 +415,6 @@ class McapLogger:
         self._seq[cid] = s
         return s
 
-    def _flat_handler(self, cid: int, codec: FlatCodec) -> Callable[[int, tuple[object, ...]],
-                                                                       None]:
-        enc = codec.encode
-        seqs = self._seq
-        seqs[cid] = 0
-
-        def handle(t: int, values: tuple[object, ...]) -> None:
-            n = seqs[cid] + 1
-            seqs[cid] = n
-            self._writer.add_message(cid, t, enc(values), t, n)  # type: ignore[union-attr]
-
-        return handle
-
     def _generic_handler(self, cid: int, m: S.MessageDef) -> Callable[[int, tuple[object, ...]],
                                                                         None]:
         reg = S.Registry((m,))
@@ -403,13 +438,14 @@ class McapLogger:
             "level": level, "message": text, "name": f"mcr.{name}"})
         self._writer.add_message(self._log_cid, t, data, t, self._next_seq(self._log_cid))
 
+    def _mode_change(self, t: int, mode: int) -> None:
+        if self._last_mode >= 0:
+            self._log(t, 2, f"mode {_mode_text(self._last_mode)} -> {_mode_text(mode)}")
+        self._last_mode = mode
+
     def _pose(self, t: int, qw: float, qx: float, qy: float, qz: float,
               n: float, e: float, d: float) -> None:
-        data = encode(S.WRITE_REGISTRY, S.POSE_IN_FRAME, {
-            "timestamp": {"seconds": t // 1_000_000_000, "nanos": t % 1_000_000_000},
-            "frame_id": S.POSE_FRAME,
-            "pose": {"position": {"x": n, "y": e, "z": d},
-                     "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
+        data = S.encode_pose(t, (n, e, d), (qx, qy, qz, qw))
         self._writer.add_message(self._pose_cid, t, data, t,  # type: ignore[union-attr]
                                  self._next_seq(self._pose_cid))
 
@@ -509,6 +545,62 @@ class McapLogger:
                 self.statustext(severity, text[:50])  # STATUSTEXT carries 50 characters
             except Exception:  # noqa: BLE001 - a broken link must not stop logging
                 pass
+
+
+_TELEMETRY = int(Kind.TELEMETRY)
+_MODE_IDX = TELEMETRY_FIELDS.index("mode")
+_POSE_IDX = tuple(TELEMETRY_FIELDS.index(n) for n in
+                  ("q_w", "q_x", "q_y", "q_z", "pos_n_m", "pos_e_m", "pos_d_m"))
+_GENERAL_KINDS = (Kind.EVENT, Kind.PARAM_SET)  # derived messages or filtering: on_record
+_HEAD_ARGS = 6  # MSG_HEAD: opcode, record length, channel, sequence, log_time, publish_time
+
+_RecordEncoder = tuple[Callable[..., tuple[object, ...]], Callable[..., bytes], list[object],
+                       Callable[[int], None]]
+"""(unpack a raw record into (timestamp_ns, fields ...), pack the MCAP record, its argument
+list, append to the channel's message index)."""
+
+
+def _record_encoder(fmt: str, codec: FlatCodec, cid: int, w: McapWriter) -> _RecordEncoder:
+    """Precompiled encoder of one record kind straight into MCAP Message records.
+
+    One struct packs the whole record: MCAP message header (opcode, length, channel, the
+    channel's sequence, log and publish time = the record's timestamp) and the flat protobuf
+    message (each field's tag, then its value). The argument list holds the tags in place
+    and the channel's sequence counter at index 3; a call sets the rest.
+    """
+    head = MSG_HEAD.format.lstrip("<")
+    body = "".join(f"{len(t)}s{code}" for t, code in codec.layout)
+    pack = struct.Struct(f"<{head}{body}").pack
+    args: list[object] = [5, 22 + codec.size, cid, 0, 0, 0] + [None] * (2 * len(codec.layout))
+    args[_HEAD_ARGS::2] = [t for t, _ in codec.layout]
+    # the record from its start: kind and sequence skipped, (timestamp_ns, fields ...)
+    unpack = struct.Struct("<4xq" + fmt).unpack_from
+    index = w.message_sink(cid)[1]
+    return unpack, pack, args, index.append
+
+
+def _record_handler(enc: _RecordEncoder, w: McapWriter) -> Callable[[int, tuple[object, ...]],
+                                                                     None]:
+    """``on_record``'s handler of a kind with a precompiled encoder (same channel state)."""
+    _, pack, args, ap = enc
+    chunk = w.message_sink(int(args[2]))[0]  # type: ignore[call-overload]
+    extend = chunk.extend
+
+    def handle(t: int, values: tuple[object, ...]) -> None:
+        args[_HEAD_ARGS + 1::2] = values  # ValueError for a wrong field count
+        args[4] = args[5] = t
+        seq = args[3]
+        args[3] = (seq + 1) & 0xFFFFFFFF  # type: ignore[operator]
+        try:
+            rec = pack(*args)
+        except struct.error:
+            args[3] = seq
+            raise
+        ap(t)
+        ap(len(chunk))
+        extend(rec)
+
+    return handle
 
 
 def _closure(f: S.FileDef) -> list[S.FileDef]:

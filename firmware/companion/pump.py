@@ -18,13 +18,13 @@ from collections.abc import Sequence
 
 from firmware.bridge.records import SPECS, Kind
 from firmware.bridge.ring import RingReader, RingWriter
-from firmware.companion.service import Service
+from firmware.companion.service import BatchService, Service
 from firmware.errors import McrError
 
-_KIND = struct.Struct("<H")
 _DECODERS: dict[int, tuple[Kind, struct.Struct]] = {
     int(k): (k, spec.struct) for k, spec in SPECS.items()
 }
+_KNOWN = frozenset(_DECODERS)
 
 
 class RingCommandSink:
@@ -67,6 +67,8 @@ class Pump:
         self.service_errors = 0
         self._started = False
         self._dead: list[Service] = []
+        self._route_key: list[int] = []
+        self._route: tuple[list[BatchService], dict[int, list[Service]]] = ([], {})
 
     def start(self) -> None:
         for s in list(self.services):
@@ -74,32 +76,80 @@ class Pump:
         self._started = True
 
     def pump(self, max_records: int = 100_000) -> int:
-        """Drain the rings (at most ``max_records``); returns how many records were handed on."""
+        """Drain the rings (at most ``max_records``); returns how many records were handed on.
+
+        The rings are read a run of slots at a time (:meth:`RingReader.read_batch`). A
+        service with ``on_batch`` gets each run's raw payloads at once
+        (:class:`firmware.companion.service.BatchService`); the others get
+        ``on_record`` per record, each record decoded once, and only for the kinds they
+        declare in ``kinds`` (all kinds if they declare none).
+        """
         n = 0
         for reader in self.readers:
             while n < max_records:
-                data = reader.read()
-                if data is None:
+                data, offsets = reader.read_batch(max_records - n)
+                if not offsets:
                     break
-                kind_id = _KIND.unpack_from(data, 0)[0]
-                dec = _DECODERS.get(kind_id)
-                if dec is None:
-                    self.rejected += 1
+                n += self._dispatch(data, offsets)
+        self.records += n
+        return n
+
+    def _dispatch(self, data: bytes, offsets: Sequence[int]) -> int:
+        hv = memoryview(data).cast("H")
+        if isinstance(offsets, range) and offsets.start == 4:
+            kinds = hv[2::offsets.step >> 1].tolist()  # the u16 kind at each payload's start
+        else:
+            kinds = [hv[o >> 1] for o in offsets]
+        if not _KNOWN.issuperset(kinds):
+            ok = [i for i, k in enumerate(kinds) if k in _KNOWN]
+            self.rejected += len(kinds) - len(ok)
+            offsets = [offsets[i] for i in ok]
+            kinds = [kinds[i] for i in ok]
+        batch, per_kind = self._routes()
+        for s in batch:
+            try:
+                s.on_batch(data, offsets, kinds)
+            except Exception as exc:  # noqa: BLE001 - isolate services, see module doc
+                self._failed(s, "on_batch", exc)
+        if per_kind:
+            for off, k in zip(offsets, kinds, strict=True):
+                targets = per_kind.get(k)
+                if targets is None:
                     continue
-                kind, st = dec
-                fields = st.unpack_from(data, 0)
+                kind, st = _DECODERS[k]
+                fields = st.unpack_from(data, off)
                 values = fields[3:]
                 ts = fields[2]
-                for s in self.services:
+                for s in targets:
                     try:
                         s.on_record(kind, ts, values)
-                    except Exception as exc:  # noqa: BLE001 - isolate services, see module doc
+                    except Exception as exc:  # noqa: BLE001 - isolate services
                         self._failed(s, "on_record", exc)
                 if self._dead:
                     self._prune()
-                n += 1
-        self.records += n
-        return n
+                    batch, per_kind = self._routes()
+        if self._dead:
+            self._prune()
+        return len(offsets)
+
+    def _routes(self) -> tuple[list[BatchService], dict[int, list[Service]]]:
+        """(services taking whole runs, kind id -> services taking single records), cached
+        while :attr:`services` holds the same objects."""
+        key = [id(s) for s in self.services]
+        if key != self._route_key:
+            batch: list[BatchService] = []
+            per_kind: dict[int, list[Service]] = {}
+            for s in self.services:
+                if callable(getattr(s, "on_batch", None)):
+                    batch.append(s)  # type: ignore[arg-type]
+                    continue
+                wanted = getattr(s, "kinds", None)
+                for k in _DECODERS:
+                    if wanted is None or k in wanted:
+                        per_kind.setdefault(k, []).append(s)
+            self._route = (batch, per_kind)
+            self._route_key = key
+        return self._route
 
     def poll(self, now_ns: int) -> int:
         """Drain the rings, then give every service its periodic turn; records handed on."""

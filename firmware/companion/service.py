@@ -8,6 +8,7 @@ loop ticks, same code) in lockstep SIL.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from firmware.bridge.records import Kind
@@ -20,6 +21,10 @@ class CommandSink(Protocol):
 
 
 class Service(Protocol):
+    """A companion service. It may also declare ``kinds``, the record kinds it wants
+    (a container of :class:`Kind`); the pump then calls :meth:`on_record` only for those
+    (every kind when the attribute is absent)."""
+
     name: str
 
     def start(self, commands: CommandSink) -> None: ...
@@ -33,3 +38,14 @@ class Service(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+class BatchService(Service, Protocol):
+    """A service that takes the records of a whole ring run at once (the flight logger):
+    the pump calls :meth:`on_batch` instead of :meth:`on_record`."""
+
+    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]) -> None:
+        """Records ``i``: payload (``firmware.bridge.records`` layout: kind, sequence,
+        timestamp_ns, then the fields of SPECS[kind]) at ``data[offsets[i]:]``, of kind id
+        ``kinds[i]`` (always a kind of SPECS), in ring order."""
+        ...

@@ -10,7 +10,8 @@ Differences from ``mcap.writer.Writer`` that the flight log needs:
   kept in memory for a retry (:meth:`McapWriter.flush` again) or dropped on request
   (:meth:`McapWriter.drop_backlog`, counted). A file interrupted at any point is therefore
   a valid MCAP prefix, which :mod:`firmware.logs.recover` turns into an indexed file;
-* the per-message cost is one ``struct.pack`` and two ``bytearray`` appends.
+* the per-message cost is one ``struct.pack`` and two ``bytearray`` appends (or, for
+  producers that pack whole message records, one append: :meth:`McapWriter.message_sink`).
 
 The summary (schemas, channels, statistics, chunk and metadata indexes, summary offsets) is
 written by :meth:`McapWriter.finish`, so a finished file reads with any MCAP reader.
@@ -107,10 +108,7 @@ class McapWriter:
         self._end_time = 0
         self.stats = WriterStats()
         self._chunk = bytearray()
-        self._index: dict[int, array[int]] = {}
-        self._n = 0
-        self._c_start = 0
-        self._c_end = 0
+        self._index: dict[int, array[int]] = {}  # channel -> (log_time, offset) pairs
 
     # --- registration -------------------------------------------------------------------
 
@@ -147,20 +145,24 @@ class McapWriter:
     def add_message(self, channel_id: int, log_time: int, data: bytes,
                     publish_time: int | None = None, sequence: int = 0) -> None:
         c = self._chunk
-        off = len(c)
-        c += MSG_HEAD.pack(5, 22 + len(data), channel_id, sequence & 0xFFFFFFFF, log_time,
-                           log_time if publish_time is None else publish_time)
-        c += data
         idx = self._index.get(channel_id)
         if idx is None:
             idx = self._index[channel_id] = array("Q")
         idx.append(log_time)
-        idx.append(off)
-        if self._n == 0 or log_time < self._c_start:
-            self._c_start = log_time
-        if log_time > self._c_end:
-            self._c_end = log_time
-        self._n += 1
+        idx.append(len(c))
+        c += MSG_HEAD.pack(5, 22 + len(data), channel_id, sequence & 0xFFFFFFFF, log_time,
+                           log_time if publish_time is None else publish_time)
+        c += data
+
+    def message_sink(self, channel_id: int) -> tuple[bytearray, array[int]]:
+        """``(chunk, index)`` for producers that build whole MCAP Message records themselves
+        (the flight logger's precompiled encoders): append ``log_time`` and ``len(chunk)``
+        to ``index``, then the record (opcode 5 ... data) to ``chunk``. Both objects stay
+        the same for the writer's life (emptied, not replaced, when a chunk ends)."""
+        idx = self._index.get(channel_id)
+        if idx is None:
+            idx = self._index[channel_id] = array("Q")
+        return self._chunk, idx
 
     @property
     def chunk_bytes(self) -> int:
@@ -220,7 +222,7 @@ class McapWriter:
                 ch.start, ch.end, offset, len(ch.record), index_offsets,
                 len(blob) - index_start, ch.compression, ch.compressed_size,
                 ch.uncompressed_size))
-        self._commit(bytes(blob))
+        self._commit(blob)
         for off, length, name in self._metadata_pending:
             self._metadata_indexes.append((base + off, length, name))
         self._metadata_pending.clear()
@@ -274,7 +276,7 @@ class McapWriter:
             finally:
                 self._fd = -1
 
-    def _commit(self, data: bytes) -> None:
+    def _commit(self, data: bytes | bytearray) -> None:
         if self._fd < 0:
             raise OSError(errno.EBADF, "log file is not open")
         view = memoryview(data)
@@ -293,34 +295,32 @@ class McapWriter:
 
     # --- chunks and summary ---------------------------------------------------------------
 
-    def _reset_chunk(self) -> None:
-        self._chunk = bytearray()
-        self._index = {}
-        self._n = 0
-        self._c_start = 0
-        self._c_end = 0
-
     def _end_chunk(self) -> None:
-        if self._n == 0:
+        chunk = self._chunk
+        if not chunk:
             return
-        raw = bytes(self._chunk)
-        data = self._zstd.compress(raw) if self._zstd is not None else raw
-        rec = fmt.record(
-            Op.CHUNK,
-            fmt.CHUNK_HEAD.pack(self._c_start, self._c_end, len(raw), zlib.crc32(raw))
-            + fmt.string(self._compression) + fmt.U64.pack(len(data)) + data)
+        size = len(chunk)
+        used = [(cid, idx) for cid, idx in self._index.items() if idx]
+        start = min(min(idx[0::2]) for _, idx in used)
+        end = max(max(idx[0::2]) for _, idx in used)
+        data = self._zstd.compress(chunk) if self._zstd is not None else bytes(chunk)
+        fields = (fmt.CHUNK_HEAD.pack(start, end, size, zlib.crc32(chunk))
+                  + fmt.string(self._compression) + fmt.U64.pack(len(data)))
+        # one copy of the (large) data: record head, fields and data joined at once
+        rec = b"".join((fmt.REC_HEAD.pack(Op.CHUNK, len(fields) + len(data)), fields, data))
         index_records = []
         counts = {}
-        for cid, idx in self._index.items():
+        for cid, idx in used:
             if not _LITTLE:
                 idx.byteswap()
             pairs = idx.tobytes()
             index_records.append((cid, fmt.record(
                 Op.MESSAGE_INDEX, fmt.U16.pack(cid) + fmt.U32.pack(len(pairs)) + pairs)))
             counts[cid] = len(idx) // 2
-        self._backlog.append(_Chunk(rec, index_records, self._c_start, self._c_end,
-                                    self._compression, len(data), len(raw), counts))
-        self._reset_chunk()
+            del idx[:]
+        self._backlog.append(_Chunk(rec, index_records, start, end,
+                                    self._compression, len(data), size, counts))
+        del chunk[:]
 
     def _summary(self) -> bytes:
         out = bytearray(fmt.record(Op.DATA_END, fmt.U32.pack(0)))

@@ -187,19 +187,25 @@ class FlatCodec:
     generic decoder otherwise (a reader must accept any valid encoding).
     """
 
-    __slots__ = ("message", "names", "_struct", "_tags", "_nvals", "size", "_args")
+    __slots__ = ("message", "names", "layout", "_struct", "_tags", "_nvals", "size", "_args")
 
     def __init__(self, m: MessageDef) -> None:
         fmt = "<"
         tags: list[bytes] = []
+        layout: list[tuple[bytes, str]] = []
         for f in m.fields:
             if f.type not in SCALARS or SCALARS[f.type][2] is None or f.repeated:
                 raise ProtobufError(f"{m.full_name}.{f.name}: not a fixed-width scalar")
             _, wire, code = SCALARS[f.type]
+            assert code is not None
             t = tag(f.number, wire)
             tags.append(t)
+            layout.append((t, code))
             fmt += f"{len(t)}s{code}"
         self.message = m
+        self.layout = tuple(layout)
+        """(tag bytes, struct code) of each field, in order: the message is their concatenation
+        (tag, then the value packed little-endian with the code)."""
         self.names = tuple(f.name for f in m.fields)
         self._struct = struct.Struct(fmt)
         self._tags = tags

@@ -12,6 +12,7 @@ wrapping sequence number the MCAP ``sequence``.
 
 from __future__ import annotations
 
+import struct
 from functools import cache
 
 from firmware.bridge.records import SPECS, Kind, RecordSpec
@@ -23,6 +24,8 @@ from firmware.logs.protobuf import (
     MessageDef,
     Registry,
     descriptor_set,
+    tag,
+    varint,
 )
 
 # --- Foxglove well-known schemas ----------------------------------------------------------
@@ -147,6 +150,53 @@ def record_codec(kind: Kind) -> FlatCodec | None:
 
 def schema_bytes(f: FileDef) -> bytes:
     return descriptor_set(f)
+
+
+def _pose_encoder():  # type: ignore[no-untyped-def]
+    """Precompiled ``foxglove.PoseInFrame`` (frame :data:`POSE_FRAME`): the same bytes as the
+    generic encoder of the message's mapping, for the one varying part (the timestamp's two
+    varints) plus one ``struct.pack`` of the seven doubles."""
+    def doubles(m: MessageDef) -> tuple[str, list[bytes]]:
+        tags = [tag(f.number, 1) for f in m.fields]
+        assert all(f.type == "double" for f in m.fields)
+        return "".join(f"{len(t)}sd" for t in tags), tags
+
+    vfmt, vtags = doubles(VECTOR3)
+    qfmt, qtags = doubles(QUATERNION)
+    vlen = sum(len(t) + 8 for t in vtags)
+    qlen = sum(len(t) + 8 for t in qtags)
+    fields = {f.name: f.number for f in POSE.fields}
+    pos_head = tag(fields["position"], 2) + varint(vlen)
+    ori_head = tag(fields["orientation"], 2) + varint(qlen)
+    pose_len = len(pos_head) + vlen + len(ori_head) + qlen
+    top = {f.name: f.number for f in POSE_IN_FRAME.fields}
+    frame = POSE_FRAME.encode()
+    head = (tag(top["frame_id"], 2) + varint(len(frame)) + frame
+            + tag(top["pose"], 2) + varint(pose_len) + pos_head)
+    st = struct.Struct(f"<{len(head)}s{vfmt}{len(ori_head)}s{qfmt}")
+    ts_tag = tag(top["timestamp"], 2)
+    sec_tag, ns_tag = (tag(f.number, 0) for f in TIMESTAMP.fields)
+    args: list[object] = [head, *[None] * (2 * len(vtags)), ori_head,
+                          *[None] * (2 * len(qtags))]
+    args[1:1 + 2 * len(vtags):2] = vtags
+    args[2 + 2 * len(vtags)::2] = qtags
+    vslots = slice(2, 1 + 2 * len(vtags), 2)
+    qslots = slice(3 + 2 * len(vtags), None, 2)
+
+    def encode_pose(t_ns: int, position: tuple[float, float, float],
+                    orientation: tuple[float, float, float, float]) -> bytes:
+        """PoseInFrame at ``t_ns`` (ns), ``position`` (x, y, z) m and ``orientation``
+        (x, y, z, w) in frame :data:`POSE_FRAME`. Not re-entrant (one argument list)."""
+        sec, ns = divmod(t_ns, 1_000_000_000)
+        ts = sec_tag + varint(sec) + ns_tag + varint(ns)
+        args[vslots] = position
+        args[qslots] = orientation
+        return ts_tag + varint(len(ts)) + ts + st.pack(*args)
+
+    return encode_pose
+
+
+encode_pose = _pose_encoder()
 
 
 WRITE_REGISTRY = Registry((TIMESTAMP, FOXGLOVE_LOG, VECTOR3, QUATERNION, POSE, POSE_IN_FRAME,
