@@ -33,7 +33,7 @@ from typing import Any
 from firmware.airframe import Vehicle
 from firmware.errors import ScenarioError
 from firmware.params import ParamTable
-from hal.frames import quat_from_euler, quat_mul, quat_rotate_inverse
+from hal.frames import euler_from_quat, quat_from_euler, quat_mul, quat_rotate_inverse
 from hal.types import MagSample
 from sil.backend import SilBackend, SilOptions
 from sil.runner import Flight, Trace
@@ -376,8 +376,12 @@ class HandlingFlight(Flight):
             acc[1] = max(acc[1], err)
             acc[2] += 1.0
         tr = self.trace
-        if tr is not None:
+        if tr is not None:  # the true attitude at the evaluated instants (deg)
+            roll, pitch, yaw = euler_from_quat(*qt)
             tr.t.append(t)
+            tr.roll.append(roll * RAD2DEG)
+            tr.pitch.append(pitch * RAD2DEG)
+            tr.yaw.append(yaw * RAD2DEG)
 
     def truth(self) -> dict[str, Any]:
         """The calibration the recording should give (estimators.calibration conventions)."""
