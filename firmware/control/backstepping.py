@@ -50,7 +50,6 @@ from math import cos, sin, sqrt
 
 from firmware.airframe import Vehicle
 from firmware.state import ControlOutput, EstimatorState, Setpoint
-from hal.frames import euler_rates
 
 _MAX_TILT = 1.0  # rad: the chain's tan() terms are kept away from +-90 deg
 _PI = math.pi
@@ -110,7 +109,11 @@ class BacksteppingChain:
 
 def f_longitudinal(x3: float, l_m: float, g: float) -> tuple[float, float, float]:
     """f, f', f'' of eq. 16's ``x2' = -(L/m) c - (L/m) t s + g t`` at ``x3 = theta``."""
-    c, s = math.cos(x3), math.sin(x3)
+    return f_longitudinal_cs(math.cos(x3), math.sin(x3), l_m, g)
+
+
+def f_longitudinal_cs(c: float, s: float, l_m: float, g: float) -> tuple[float, float, float]:
+    """:func:`f_longitudinal` from ``c = cos x3``, ``s = sin x3`` (computed once per tick)."""
     t = s / c
     sec2 = 1.0 + t * t
     f = -l_m * c - l_m * t * s + g * t
@@ -121,7 +124,11 @@ def f_longitudinal(x3: float, l_m: float, g: float) -> tuple[float, float, float
 
 def f_lateral(x3: float, y_m: float, g: float) -> tuple[float, float, float]:
     """f, d3, d4 of eqs. 25-26: ``f = (Y/m) c - g s`` at ``x3 = phi``."""
-    c, s = math.cos(x3), math.sin(x3)
+    return f_lateral_cs(math.cos(x3), math.sin(x3), y_m, g)
+
+
+def f_lateral_cs(c: float, s: float, y_m: float, g: float) -> tuple[float, float, float]:
+    """:func:`f_lateral` from ``c = cos x3``, ``s = sin x3``."""
     return y_m * c - g * s, -y_m * s - g * c, -y_m * c + g * s
 
 
@@ -178,7 +185,15 @@ class McrBacksteppingController:
         tmax = _MAX_TILT
         phi_c = tmax if phi > tmax else (-tmax if phi < -tmax else phi)
         theta_c = tmax if theta > tmax else (-tmax if theta < -tmax else theta)
-        phid, thetad, psid = euler_rates(phi_c, theta_c, p_b, q_b, r_b)
+        # one cos/sin of each clamped angle for the Euler rates, eq. 14 and f of both chains
+        cphi, sphi = cos(phi_c), sin(phi_c)
+        cth, sth = cos(theta_c), sin(theta_c)
+        # ZYX Euler rates (hal.frames.euler_rates; |theta_c| <= 1 rad keeps cos away from 0)
+        tth = sth / cth
+        qr = q_b * sphi + r_b * cphi
+        phid = p_b + qr * tth
+        thetad = q_b * cphi - r_b * sphi
+        psid = qr / cth
         # heading frame: rotate the horizontal errors by -psi (paper frame: x north, y west)
         cpsi, spsi = cos(psi), sin(psi)
         vn, ve, vd = est.vel_n_m_s, est.vel_e_m_s, est.vel_d_m_s
@@ -211,8 +226,7 @@ class McrBacksteppingController:
         ezd = -(vd - sp.vel_d_m_s)
         l_m = self.l_prev / m
         y_m = self.y_prev / m
-        cth, sth = cos(theta_c), sin(theta_c)
-        cos_tilt = cos(phi_c) * cth
+        cos_tilt = cphi * cth
         acc = -self.kz1 * ez - self.kz2 * ezd - sp.acc_d_m_s2
         thrust = m * (acc - l_m * sth + g) / (cos_tilt * (1.0 - self.kappa))
         if thrust < 0.0:
@@ -220,10 +234,10 @@ class McrBacksteppingController:
         self.thrust = thrust
         lon, lat = self.lon, self.lat
         # longitudinal, eqs. 16-22 (x3 = theta, x4 = theta')
-        f, fp, fpp = f_longitudinal(theta_c, l_m, g)
+        f, fp, fpp = f_longitudinal_cs(cth, sth, l_m, g)
         u_theta = lon.update(x1, x2, thetad, f, fp, fpp, 0.0, rx1, rx2, rx3, rx4)
         # lateral, eqs. 25-26 (x3 = phi, x4 = phi'); y axis of the paper points west/left
-        f, fp, fpp = f_lateral(phi_c, y_m, g)
+        f, fp, fpp = f_lateral_cs(cphi, sphi, y_m, g)
         u_phi = lat.update(y1, y2, phid, f, fp, fpp, 0.0, ry1, ry2, ry3, ry4)
         # aerodynamic moments of the fins (eq. 9's L_bar, M_bar): the flow angle at the fins
         # from the body velocity and rates, -(u + q l_r)/v_h, times 1/2 rho v_h^2 S a l_r
