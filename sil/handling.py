@@ -392,14 +392,18 @@ class HandlingFlight(Flight):
             ab = be.imu_model.ab  # the IMU model's own residual offset (tiny walk ignored)
             out["accel_offset"] = [round(acc.offset[i] + ab[i], 6) for i in range(3)]
             out["accel_scale"] = [round(1.0 / acc.scale[i], 6) for i in range(3)]
+        mag = be.mag_model
+        import numpy as np
+
         if be.mag_current:
             from sil.sensor_effects import MAG_CURRENT_GAUSS_PER_A
 
-            out["mag_per_amp"] = list(MAG_CURRENT_GAUSS_PER_A)
-        mag = be.mag_model
+            # the field of the current goes through the soft iron too: raw slope A k
+            k = np.array(MAG_CURRENT_GAUSS_PER_A)
+            if isinstance(mag, IronMag):
+                k = np.array(mag.soft) @ k
+            out["mag_per_amp"] = np.round(k, 7).tolist()
         if isinstance(mag, IronMag):
-            import numpy as np
-
             out["mag_offset"] = [round(v, 6) for v in mag.hard]
             out["mag_soft_iron_inv"] = np.round(np.linalg.inv(np.array(mag.soft)), 6).tolist()
         return out

@@ -61,6 +61,19 @@ def _paper_to_ned(yaw_deg: float, pitch_deg: float, roll_deg: float) -> tuple[fl
 
 _R, _P, _Y = _paper_to_ned(17.2, -4.38, -10.1)
 
+# The uncalibrated sensors of the one simulated vehicle of the three calibration recordings
+# (sil/handling.py), the same in each, as on a real vehicle: calibrate accel, mag and
+# compassmot (any order) into one parameter file; flown with that file, each recording
+# passes. Accelerometer raw = k f + o (MPU-9250 class: zero-g offset up to +-60 mg, scale
+# +-3 %); magnetometer raw = A b + h, gauss (hard iron of battery leads and motor magnets, a
+# few 0.1 G; soft iron of a few per cent); the motor-current field of sil/sensor_effects.py.
+_UNCALIBRATED: dict[str, object] = {
+    "accel_offset": (0.25, -0.18, 0.35),
+    "accel_scale": (1.02, 0.985, 1.03),
+    "mag_hard_iron": (0.12, -0.08, 0.20),
+    "mag_soft_iron": ((1.08, 0.04, -0.03), (0.04, 0.95, 0.02), (-0.03, 0.02, 1.02)),
+}
+
 SCENARIOS: dict[str, Scenario] = {
     "hover-recovery": Scenario(
         name="hover-recovery",
@@ -112,32 +125,26 @@ SCENARIOS: dict[str, Scenario] = {
     # --- hand-held calibration recordings (sil/handling.py; mcr calibrate) ---
     "calibrate-accel": Scenario(
         name="calibrate-accel",
-        description="disarmed MCR placed by hand in the six accelerometer calibration poses, "
-                    "accelerometer offset and scale errors on (then: mcr calibrate accel)",
+        description="disarmed MCR with uncalibrated sensors placed by hand in the six "
+                    "accelerometer poses (then: mcr calibrate accel)",
         default_duration_s=20.5, down_m=0.0, hold_s=0.0, kind="handling",
         angle_tol_deg=0.5,  # tilt error in every still pose, once calibrated
-        extra={"hand": "six-position",
-               # raw = k f + o (MPU-9250 class: zero-g offset up to +-60 mg, scale +-3 %)
-               "accel_offset": (0.25, -0.18, 0.35), "accel_scale": (1.02, 0.985, 1.03),
-               "next": "mcr calibrate accel --log LOG"},
+        sensor_effects=(("mag_motor_current", True),),
+        extra={**_UNCALIBRATED, "hand": "six-position", "next": "mcr calibrate accel --log LOG"},
     ),
     "calibrate-mag": Scenario(
         name="calibrate-mag",
-        description="disarmed MCR turned by hand through all orientations, magnetometer hard "
-                    "and soft iron on (then: mcr calibrate mag)",
+        description="disarmed MCR with uncalibrated sensors turned by hand through all "
+                    "orientations (then: mcr calibrate mag)",
         default_duration_s=27.0, down_m=0.0, hold_s=0.0, kind="handling",
         angle_tol_deg=1.0,  # attitude (mostly heading) error while turning, once calibrated
-        extra={"hand": "rotation",
-               # raw = A b + h, gauss (hard iron of the battery leads/motor magnets, a few
-               # 0.1 G; soft iron of a few per cent)
-               "mag_hard_iron": (0.12, -0.08, 0.20),
-               "mag_soft_iron": ((1.08, 0.04, -0.03), (0.04, 0.95, 0.02), (-0.03, 0.02, 1.02)),
-               "next": "mcr calibrate mag --log LOG"},
+        sensor_effects=(("mag_motor_current", True),),
+        extra={**_UNCALIBRATED, "hand": "rotation", "next": "mcr calibrate mag --log LOG"},
     ),
     "calibrate-compassmot": Scenario(
         name="calibrate-compassmot",
-        description="MCR held still by hand while the rotors run up (motor-current field on; "
-                    "then: mcr calibrate compassmot)",
+        description="MCR with uncalibrated sensors held still by hand while the rotors run up "
+                    "(then: mcr calibrate compassmot)",
         default_duration_s=16.0, down_m=0.0, hold_s=0.0, kind="handling",
         angle_tol_deg=1.0,  # attitude (heading) error while the rotors run, once calibrated
         sensor_effects=(("mag_motor_current", True),),
@@ -149,7 +156,7 @@ SCENARIOS: dict[str, Scenario] = {
             (8.0, "SET_POSITION", 0.0, 0.0, -1.5, 0.0),
             (14.0, "DISARM", 1.0, 0.0, 0.0, 0.0),
         ),
-        extra={"hand": "still", "eval_from_s": 4.0, "eval_to_s": 14.0,
+        extra={**_UNCALIBRATED, "hand": "still", "eval_from_s": 4.0, "eval_to_s": 14.0,
                "next": "mcr calibrate compassmot --log LOG"},
     ),
 }

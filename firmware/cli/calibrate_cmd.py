@@ -334,8 +334,14 @@ def _compassmot(args: argparse.Namespace) -> int:
     coef, *_ = np.linalg.lstsq(A, x, rcond=None)
     res = x - A @ coef
     rms = float(np.sqrt(np.mean(res * res)))
-    b0 = float(np.linalg.norm(coef[0]))
-    interference = float(np.linalg.norm(k) * np.max(i) / b0) if b0 > 0 else float("inf")
+    # interference relative to the Earth field, both through the magnetometer calibration in
+    # the parameter file (hard/soft iron; raw if there is none yet)
+    W = np.array([[table[f"CAL_MAG_SI_{a}{b}" if f"CAL_MAG_SI_{a}{b}" in table
+                         else f"CAL_MAG_SI_{b}{a}"] for b in "XYZ"] for a in "XYZ"])
+    o = np.array([float(table[f"CAL_MAG_OFF_{a}"]) for a in "XYZ"])
+    b0 = float(np.linalg.norm(W @ (coef[0] - o)))
+    dist = float(np.linalg.norm(W @ k) * np.max(i))
+    interference = dist / b0 if b0 > 0 else float("inf")
     written = _apply(args, table, values)
     result = {
         "sensor": "compassmot", "log": args.log, "params": values, "written": written,
@@ -347,5 +353,5 @@ def _compassmot(args: argparse.Namespace) -> int:
              f"{np.min(i):.2f} .. {np.max(i):.2f} A",
              f"  per ampere (gauss/A)  {_fmt3(k.tolist(), '+.5f')}",
              f"  fit residual {rms:.5f} gauss RMS; interference at {np.max(i):.1f} A: "
-             f"{interference:.1%} of the {b0:.3f} gauss field"]
+             f"{interference:.1%} of the {b0:.3f} gauss Earth field"]
     return _emit(args, result, lines)

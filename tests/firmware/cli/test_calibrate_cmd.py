@@ -1,11 +1,15 @@
 """``mcr calibrate``: from a SIL hand-held recording (``mcr sil --scenario calibrate-*``) to
 the parameter file, and the firmware flown again with that file.
 
-The simulator injects known sensor errors (sil/handling.py; the truth is in the scenario
-summary); the fitted parameters must recover them, and the estimator's attitude error must
-drop from its uncalibrated value to within the scenario's tolerance.
+The simulator gives the vehicle known sensor errors, the same in the three recordings
+(sil/scenarios.py _UNCALIBRATED; the truth is in each scenario summary); the fitted
+parameters must recover them, and flown with the one parameter file holding all three
+calibrations, the estimator's attitude error must drop from its uncalibrated value to within
+each scenario's tolerance.
 """
 
+import contextlib
+import io
 import json
 import os
 from pathlib import Path
@@ -44,6 +48,21 @@ def cm_rec(tmp_path_factory):
     return _record(tmp_path_factory.mktemp("cm"), "calibrate-compassmot")
 
 
+@pytest.fixture(scope="module")
+def calibrated(accel_rec, mag_rec, cm_rec, tmp_path_factory):
+    """The three calibrations, in the user's order, into one parameter file."""
+    params = tmp_path_factory.mktemp("state") / "params.txt"
+    out = {}
+    for sensor, (log, _) in (("accel", accel_rec), ("mag", mag_rec), ("compassmot", cm_rec)):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert main(["calibrate", sensor, "--log", str(log), "--params", str(params),
+                         "--json"]) == 0
+        out[sensor] = json.loads(buf.getvalue())
+        assert out[sensor]["written"] == str(params)
+    return params, out
+
+
 def _fly_with(path: Path, scenario: str) -> dict:
     table = default_table()
     res = param_store.load_into(path, table)  # the companion's load path
@@ -52,24 +71,39 @@ def _fly_with(path: Path, scenario: str) -> dict:
     return summary
 
 
-def test_accel_recovers_the_injected_errors_and_fixes_the_tilt(accel_rec, tmp_path, capsys):
-    log, before = accel_rec
-    params = tmp_path / "params.txt"
-    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 0
-    out = capsys.readouterr().out
-    assert "nose down" in out and "offset (m/s^2)" in out and f"to {params}" in out
+def test_accel_recovers_the_injected_offset_and_scale(accel_rec, calibrated):
+    _, before = accel_rec
+    params, res = calibrated
     table = default_table()
     param_store.load_into(params, table)
     truth = before["truth"]
     for i, ax in enumerate("XYZ"):
         assert abs(table[f"CAL_ACC_OFF_{ax}"] - truth["accel_offset"][i]) < 0.005  # m/s^2
         assert abs(table[f"CAL_ACC_SCL_{ax}"] - truth["accel_scale"][i]) < 5e-4
-    # uncalibrated: the offsets tilt the estimate by ~2 deg; calibrated: within 0.5 deg
+    assert [p["pose"] for p in res["accel"]["poses"]][:2] == ["level", "left side down"]
+    assert all(p["still_s"] >= 1.0 for p in res["accel"]["poses"])
+
+
+def test_accel_text_output(accel_rec, tmp_path, capsys):
+    log, _ = accel_rec
+    params = tmp_path / "params.txt"
+    assert main(["calibrate", "accel", "--log", str(log), "--params", str(params)]) == 0
+    out = capsys.readouterr().out
+    assert "nose down" in out and "offset (m/s^2)" in out and f"to {params}" in out
+
+
+@pytest.mark.parametrize("scenario,limit_before", [
+    ("calibrate-accel", 1.0), ("calibrate-mag", 5.0), ("calibrate-compassmot", 5.0)])
+def test_the_calibrated_file_fixes_the_estimate(scenario, limit_before, calibrated,
+                                                accel_rec, mag_rec, cm_rec):
+    before = {"calibrate-accel": accel_rec, "calibrate-mag": mag_rec,
+              "calibrate-compassmot": cm_rec}[scenario][1]
+    key = "tilt_error_max_deg" if scenario == "calibrate-accel" else "attitude_error_max_deg"
     assert before["recording_complete"] and not before["passed"]
-    assert before["tilt_error_max_deg"] > 1.0
-    after = _fly_with(params, "calibrate-accel")
-    assert after["passed"], after
-    assert after["tilt_error_max_deg"] < 0.25 * before["tilt_error_max_deg"]
+    assert before[key] > limit_before  # uncalibrated
+    after = _fly_with(calibrated[0], scenario)
+    assert after["passed"], after  # within the scenario's tolerance
+    assert after[key] < 0.25 * before[key]
 
 
 def test_accel_keeps_other_parameters_and_dry_run_writes_nothing(accel_rec, tmp_path, capsys):
@@ -144,14 +178,11 @@ def test_default_parameter_file_is_the_companions_store(accel_rec, tmp_path, mon
     assert table["CAL_ACC_OFF_Z"] != 0.0
 
 
-def test_mag_recovers_hard_and_soft_iron_and_fixes_the_heading(mag_rec, tmp_path, capsys):
+def test_mag_recovers_hard_and_soft_iron(mag_rec, calibrated):
     import numpy as np
 
-    log, before = mag_rec
-    params = tmp_path / "params.txt"
-    assert main(["calibrate", "mag", "--log", str(log), "--params", str(params),
-                 "--json"]) == 0
-    res = json.loads(capsys.readouterr().out)
+    _, before = mag_rec
+    res = calibrated[1]["mag"]
     q = res["quality"]
     assert q["coverage"] >= 0.5 and q["residual_rel"] < 0.02
     p = res["params"]
@@ -165,10 +196,6 @@ def test_mag_recovers_hard_and_soft_iron_and_fixes_the_heading(mag_rec, tmp_path
     Winv = np.array(truth["mag_soft_iron_inv"])
     s = np.trace(W) / np.trace(Winv)
     assert np.max(np.abs(W / s - Winv)) < 0.01
-    assert not before["passed"] and before["attitude_error_max_deg"] > 5.0
-    after = _fly_with(params, "calibrate-mag")
-    assert after["passed"], after
-    assert after["attitude_error_max_deg"] < 1.0
 
 
 def test_mag_recording_without_full_rotation_is_refused(tmp_path, capsys):
@@ -181,19 +208,13 @@ def test_mag_recording_without_full_rotation_is_refused(tmp_path, capsys):
     assert not params.exists()
 
 
-def test_compassmot_recovers_the_current_coefficient(cm_rec, tmp_path, capsys):
-    log, before = cm_rec
-    params = tmp_path / "params.txt"
-    assert main(["calibrate", "compassmot", "--log", str(log), "--params", str(params),
-                 "--json"]) == 0
-    res = json.loads(capsys.readouterr().out)
+def test_compassmot_recovers_the_current_coefficient(cm_rec, calibrated):
+    _, before = cm_rec
+    res = calibrated[1]["compassmot"]
     assert res["quality"]["current_max_a"] - res["quality"]["current_min_a"] > 5.0
-    k = before["truth"]["mag_per_amp"]
+    k = before["truth"]["mag_per_amp"]  # raw-frame slope: through the soft iron
     for i, ax in enumerate("XYZ"):
         assert abs(res["params"][f"CAL_MAG_MOT_{ax}"] - k[i]) < 0.05 * max(abs(v) for v in k)
-    assert not before["passed"] and before["attitude_error_max_deg"] > 3.0
-    after = _fly_with(params, "calibrate-compassmot")
-    assert after["passed"], after
 
 
 def test_help_documents_the_procedures(capsys):
