@@ -16,11 +16,14 @@ The sensor errors the procedures calibrate are switched on here, on the simulato
   gauss, FRD; A symmetric); the calibration to recover is ``offset = h``, ``W ~ A^-1`` (up
   to the field-strength factor, which the fit leaves free).
 
-The evaluation compares the firmware's estimate with the hand's (true) attitude: the tilt
-error in the still poses (accelerometer scenario), the whole-attitude error while turning
-(magnetometer scenario). With the default (uncalibrated) parameters the errors are large;
-flown again with the parameters ``mcr calibrate`` fitted from the recording they are small,
-which is the scenario's pass criterion (``Scenario.angle_tol_deg``).
+The three scenarios give the vehicle the same errors (sil/scenarios.py ``_UNCALIBRATED``),
+as a real vehicle has all of them at once. The evaluation compares the firmware's estimate
+with the hand's (true) attitude: the tilt error in the still poses (accelerometer
+scenario), the whole-attitude error while turning or while the rotors run (magnetometer and
+compass-motor scenarios). With the default (uncalibrated) parameters the errors are large;
+flown again with the parameter file ``mcr calibrate accel``, ``mag`` and ``compassmot``
+wrote from the three recordings they are small, which is each scenario's pass criterion
+(``Scenario.angle_tol_deg``).
 """
 
 from __future__ import annotations
