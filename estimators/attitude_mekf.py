@@ -49,6 +49,23 @@ The gyro is integrated every IMU sample (first-order quaternion step with renorm
 exact to second order in the angle); the covariance prediction and the fusions run once per
 filter cycle (every EKF_DIV IMU samples, i.e. 100 Hz at 500 Hz, as PX4 EKF2 down-samples its
 IMU), and the facade spreads them over different IMU ticks to bound the per-tick cost.
+
+Implementation (CPython cost, ``mcr bench estimators``): plain floats in locals, no numpy and
+no loops. The covariance is one flat list of its 21 distinct entries (``P``, layout below),
+unpacked into locals once per prediction or fusion group and written back in place. The two
+gravity scalars, and the heading + inclination pair, are each one group: the sequential
+updates run on the locals and the attitude correction is applied to the quaternion once, as
+``dq(d1 + d2)`` instead of ``dq(d2) dq(d1)`` (they differ by ``d2 x d1 / 4``, second order
+in corrections of ~1e-4 rad, the order the linearised update already neglects). The
+prediction folds T into R and uses the mid-interval cross-covariance
+``B_m = B - (T/2) R C``, for which ``A' = A - T (B_m R^T + R B_m^T) + sg^2 T I`` exactly
+(the ``T^2 R C R^T`` term without computing it).
+
+Covariance layout ``P`` (B_rc = cov(dth_r, db_c))::
+
+    0..5    A00 A01 A02 A11 A12 A22
+    6..14   B00 B01 B02 B10 B11 B12 B20 B21 B22
+    15..20  C00 C01 C02 C11 C12 C22
 """
 
 from __future__ import annotations
@@ -58,6 +75,9 @@ import math
 from hal.frames import G
 
 _TWO_PI = 2.0 * math.pi
+_sqrt = math.sqrt
+_atan2 = math.atan2
+_INV_G2 = 1.0 / (G * G)
 
 
 def _wrap(a: float) -> float:
@@ -69,7 +89,8 @@ class AttitudeMekf:
 
     Use: :meth:`initialise` once (accelerometer and, if present, magnetometer), then
     :meth:`propagate` every IMU sample, :meth:`predict_covariance` + :meth:`fuse_gravity` once
-    per filter cycle and :meth:`fuse_heading` for magnetometer samples.
+    per filter cycle and :meth:`fuse_heading` (or :meth:`accumulate_field` per sample and
+    :meth:`fuse_field_ned` with the mean) for magnetometer samples.
     """
 
     def __init__(
@@ -94,10 +115,8 @@ class AttitudeMekf:
         self.decl = declination_rad
         self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
         self.bx = self.by = self.bz = 0.0
-        # Covariance blocks, row-major 3x3 lists: A = cov(dth), B = cov(dth, db), C = cov(db).
-        self.A = [0.0] * 9
-        self.B = [0.0] * 9
-        self.C = [0.0] * 9
+        # Covariance, the 21 distinct entries (layout in the module docstring).
+        self.P = [0.0] * 21
         # Bias-corrected body rates of the last sample, rad/s.
         self.wx = self.wy = self.wz = 0.0
         # Cumulative integrals since start (the consumers difference them per cycle):
@@ -108,10 +127,12 @@ class AttitudeMekf:
         self.track_gyro = True
         # NED kinematic acceleration of the last sample, m/s^2.
         self.an = self.ae = self.ad = 0.0
+        # Sum of the field samples rotated into NED since the last take (accumulate_field).
+        self.msum_n = self.msum_e = self.msum_d = 0.0
+        self.msum_count = 0
         self._last_vn = self._last_ve = self._last_vd = 0.0
         self._last_t = 0.0
         self._cov_t = 0.0
-        self._dx = self._dy = self._dz = 0.0  # last applied correction, rad (NED)
         self.initialised = False
         self.heading_aligned = False
         self.fuse_inclination = fuse_inclination
@@ -160,12 +181,24 @@ class AttitudeMekf:
         self.bx, self.by, self.bz = bias
         t2 = tilt_std * tilt_std
         y2 = 0.2 * 0.2 if mag is not None else math.pi * math.pi
-        self.A = [t2, 0.0, 0.0, 0.0, t2, 0.0, 0.0, 0.0, y2]
-        self.B = [0.0] * 9
+        P = self.P
+        for i in range(21):
+            P[i] = 0.0
+        P[0] = P[3] = t2
+        P[5] = y2
         b2 = bias_std * bias_std
-        self.C = [b2, 0.0, 0.0, 0.0, b2, 0.0, 0.0, 0.0, b2]
+        P[15] = P[18] = P[20] = b2
         self.heading_aligned = mag is not None
         self.initialised = True
+
+    def set_bias(self, bias: tuple[float, float, float], std: float) -> None:
+        """Replace the bias estimate by a measured one (rad/s, body) of the given std
+        (uncorrelated with the attitude error)."""
+        self.bx, self.by, self.bz = bias
+        P = self.P
+        for i in range(6, 21):
+            P[i] = 0.0
+        P[15] = P[18] = P[20] = std * std
 
     @staticmethod
     def _level_field(
@@ -199,16 +232,32 @@ class AttitudeMekf:
         wy = gy - self.by
         wz = gz - self.bz
         h = 0.25 * dt
-        hx, hy, hz = (wx + self.wx) * h, (wy + self.wy) * h, (wz + self.wz) * h
-        self.wx, self.wy, self.wz = wx, wy, wz
-        w, x, y, z = self.qw, self.qx, self.qy, self.qz
+        hx = (wx + self.wx) * h
+        hy = (wy + self.wy) * h
+        hz = (wz + self.wz) * h
+        self.wx = wx
+        self.wy = wy
+        self.wz = wz
+        w = self.qw
+        x = self.qx
+        y = self.qy
+        z = self.qz
         nw = w - x * hx - y * hy - z * hz
         nx = x + w * hx + y * hz - z * hy
         ny = y - x * hz + w * hy + z * hx
         nz = z + x * hy - y * hx + w * hz
-        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        w, x, y, z = nw * n, nx * n, ny * n, nz * n
-        self.qw, self.qx, self.qy, self.qz = w, x, y, z
+        # Renormalise. |q|^2 = 1 + |h|^2 (~1e-5 at 500 Hz): one Newton step of 1/sqrt about 1
+        # leaves 0.75 (|h|^2)^2 (~1e-10, corrected by the next step); exact for large steps.
+        e = nw * nw + nx * nx + ny * ny + nz * nz - 1.0
+        n = 1.0 - 0.5 * e if e < 1.0e-3 else 1.0 / _sqrt(1.0 + e)
+        w = nw * n
+        x = nx * n
+        y = ny * n
+        z = nz * n
+        self.qw = w
+        self.qx = x
+        self.qy = y
+        self.qz = z
         # f in NED: v + w t + q_vec x t, t = 2 q_vec x f (hal.frames.quat_rotate, inlined)
         tx = 2.0 * (y * fz - z * fy)
         ty = 2.0 * (z * fx - x * fz)
@@ -216,7 +265,9 @@ class AttitudeMekf:
         an = fx + w * tx + (y * tz - z * ty)
         ae = fy + w * ty + (z * tx - x * tz)
         ad = fz + w * tz + (x * ty - y * tx) + G
-        self.an, self.ae, self.ad = an, ae, ad
+        self.an = an
+        self.ae = ae
+        self.ad = ad
         self.cum_vn += an * dt
         self.cum_ve += ae * dt
         self.cum_vd += ad * dt
@@ -225,6 +276,18 @@ class AttitudeMekf:
             self.cum_gx += gx * dt
             self.cum_gy += gy * dt
             self.cum_gz += gz * dt
+
+    def accumulate_field(self, mx: float, my: float, mz: float) -> None:
+        """Add a calibrated field sample (gauss, body FRD) rotated into NED with the current
+        attitude to :attr:`msum_n` .. :attr:`msum_count` (the consumer takes the mean)."""
+        w, x, y, z = self.qw, self.qx, self.qy, self.qz
+        tx = 2.0 * (y * mz - z * my)
+        ty = 2.0 * (z * mx - x * mz)
+        tz = 2.0 * (x * my - y * mx)
+        self.msum_n += mx + w * tx + (y * tz - z * ty)
+        self.msum_e += my + w * ty + (z * tx - x * tz)
+        self.msum_d += mz + w * tz + (x * ty - y * tx)
+        self.msum_count += 1
 
     # ----------------------------------------------------------------- per filter cycle
     def rotation(self) -> tuple[float, ...]:
@@ -245,157 +308,106 @@ class AttitudeMekf:
         if T <= 0.0:
             return
         self._cov_t = self.cum_t
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.rotation()
-        a0, a1, a2, a3, a4, a5, a6, a7, a8 = self.A
-        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self.B
-        c0, c1, c2, c3, c4, c5, c6, c7, c8 = self.C
-        # D = R C
-        d0 = r0 * c0 + r1 * c3 + r2 * c6
-        d1 = r0 * c1 + r1 * c4 + r2 * c7
-        d2 = r0 * c2 + r1 * c5 + r2 * c8
-        d3 = r3 * c0 + r4 * c3 + r5 * c6
-        d4 = r3 * c1 + r4 * c4 + r5 * c7
-        d5 = r3 * c2 + r4 * c5 + r5 * c8
-        d6 = r6 * c0 + r7 * c3 + r8 * c6
-        d7 = r6 * c1 + r7 * c4 + r8 * c7
-        d8 = r6 * c2 + r7 * c5 + r8 * c8
-        # X = B R^T
-        x0 = b0 * r0 + b1 * r1 + b2 * r2
-        x1 = b0 * r3 + b1 * r4 + b2 * r5
-        x2 = b0 * r6 + b1 * r7 + b2 * r8
-        x3 = b3 * r0 + b4 * r1 + b5 * r2
-        x4 = b3 * r3 + b4 * r4 + b5 * r5
-        x5 = b3 * r6 + b4 * r7 + b5 * r8
-        x6 = b6 * r0 + b7 * r1 + b8 * r2
-        x7 = b6 * r3 + b7 * r4 + b8 * r5
-        x8 = b6 * r6 + b7 * r7 + b8 * r8
-        # E = D R^T = R C R^T (symmetric: upper triangle)
-        e0 = d0 * r0 + d1 * r1 + d2 * r2
-        e1 = d0 * r3 + d1 * r4 + d2 * r5
-        e2 = d0 * r6 + d1 * r7 + d2 * r8
-        e4 = d3 * r3 + d4 * r4 + d5 * r5
-        e5 = d3 * r6 + d4 * r7 + d5 * r8
-        e8 = d6 * r6 + d7 * r7 + d8 * r8
-        T2 = T * T
+        # rt = T R (body -> NED), row-major
+        w, x, y, z = self.qw, self.qx, self.qy, self.qz
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz = x * y, x * z, y * z
+        wx, wy, wz = w * x, w * y, w * z
+        t2 = T + T
+        rt0 = T - t2 * (yy + zz)
+        rt1 = t2 * (xy - wz)
+        rt2 = t2 * (xz + wy)
+        rt3 = t2 * (xy + wz)
+        rt4 = T - t2 * (xx + zz)
+        rt5 = t2 * (yz - wx)
+        rt6 = t2 * (xz - wy)
+        rt7 = t2 * (yz + wx)
+        rt8 = T - t2 * (xx + yy)
+        P = self.P
+        (a00, a01, a02, a11, a12, a22, b00, b01, b02, b10, b11, b12, b20, b21, b22,
+         c00, c01, c02, c11, c12, c22) = P
+        # D = T R C
+        d0 = rt0 * c00 + rt1 * c01 + rt2 * c02
+        d1 = rt0 * c01 + rt1 * c11 + rt2 * c12
+        d2 = rt0 * c02 + rt1 * c12 + rt2 * c22
+        d3 = rt3 * c00 + rt4 * c01 + rt5 * c02
+        d4 = rt3 * c01 + rt4 * c11 + rt5 * c12
+        d5 = rt3 * c02 + rt4 * c12 + rt5 * c22
+        d6 = rt6 * c00 + rt7 * c01 + rt8 * c02
+        d7 = rt6 * c01 + rt7 * c11 + rt8 * c12
+        d8 = rt6 * c02 + rt7 * c12 + rt8 * c22
+        # B' = B - D, and the mid-interval B_m = B - D / 2
+        P[6] = b00 - d0
+        P[7] = b01 - d1
+        P[8] = b02 - d2
+        P[9] = b10 - d3
+        P[10] = b11 - d4
+        P[11] = b12 - d5
+        P[12] = b20 - d6
+        P[13] = b21 - d7
+        P[14] = b22 - d8
+        m00 = b00 - 0.5 * d0
+        m01 = b01 - 0.5 * d1
+        m02 = b02 - 0.5 * d2
+        m10 = b10 - 0.5 * d3
+        m11 = b11 - 0.5 * d4
+        m12 = b12 - 0.5 * d5
+        m20 = b20 - 0.5 * d6
+        m21 = b21 - 0.5 * d7
+        m22 = b22 - 0.5 * d8
+        # A' = A - (Y + Y^T) + sg^2 T I with Y = B_m (T R)^T
+        y01 = m00 * rt3 + m01 * rt4 + m02 * rt5
+        y02 = m00 * rt6 + m01 * rt7 + m02 * rt8
+        y10 = m10 * rt0 + m11 * rt1 + m12 * rt2
+        y12 = m10 * rt6 + m11 * rt7 + m12 * rt8
+        y20 = m20 * rt0 + m21 * rt1 + m22 * rt2
+        y21 = m20 * rt3 + m21 * rt4 + m22 * rt5
         q = self.sg2 * T
-        n01 = a1 - T * (x1 + x3) + T2 * e1
-        n02 = a2 - T * (x2 + x6) + T2 * e2
-        n12 = a5 - T * (x5 + x7) + T2 * e5
-        self.A = [
-            a0 - 2.0 * T * x0 + T2 * e0 + q, n01, n02,
-            n01, a4 - 2.0 * T * x4 + T2 * e4 + q, n12,
-            n02, n12, a8 - 2.0 * T * x8 + T2 * e8 + q,
-        ]
-        self.B = [
-            b0 - T * d0, b1 - T * d1, b2 - T * d2,
-            b3 - T * d3, b4 - T * d4, b5 - T * d5,
-            b6 - T * d6, b7 - T * d7, b8 - T * d8,
-        ]
+        P[0] = a00 - 2.0 * (m00 * rt0 + m01 * rt1 + m02 * rt2) + q
+        P[1] = a01 - (y01 + y10)
+        P[2] = a02 - (y02 + y20)
+        P[3] = a11 - 2.0 * (m10 * rt3 + m11 * rt4 + m12 * rt5) + q
+        P[4] = a12 - (y12 + y21)
+        P[5] = a22 - 2.0 * (m20 * rt6 + m21 * rt7 + m22 * rt8) + q
         qb = self.sb2 * T
-        self.C[0] = c0 + qb
-        self.C[4] = c4 + qb
-        self.C[8] = c8 + qb
+        P[15] = c00 + qb
+        P[18] = c11 + qb
+        P[20] = c22 + qb
 
-    def _scalar_update(self, k: int, innov: float, r: float, gate2: float) -> float:
-        """Fuse a measurement of error component ``dth_k`` (k in 0..2): H = unit vector, so
-        ``P H^T`` is a column of P (no products)."""
-        A, B = self.A, self.B
-        S = A[4 * k] + r
-        ratio = innov * innov / (gate2 * S)
-        if ratio > 1.0:
-            self._dx = self._dy = self._dz = 0.0
-            return ratio
-        j = 3 * k
-        self._apply(A[k], A[3 + k], A[6 + k], B[j], B[j + 1], B[j + 2], S, innov)
-        return ratio
-
-    def _update(
-        self, h0: float, h1: float, h2: float, innov: float, r: float, gate2: float
-    ) -> float:
-        """Fuse a scalar measurement with H = [h0, h1, h2, 0, 0, 0] (NED rotation error).
-
-        Returns the test ratio innov^2 / (gate2 S); nothing changes when it exceeds 1.
-        """
-        A, B = self.A, self.B
-        # u = A h (attitude part of P H^T), v = B^T h (bias part)
-        u0 = A[0] * h0 + A[1] * h1 + A[2] * h2
-        u1 = A[3] * h0 + A[4] * h1 + A[5] * h2
-        u2 = A[6] * h0 + A[7] * h1 + A[8] * h2
-        v0 = B[0] * h0 + B[3] * h1 + B[6] * h2
-        v1 = B[1] * h0 + B[4] * h1 + B[7] * h2
-        v2 = B[2] * h0 + B[5] * h1 + B[8] * h2
-        S = h0 * u0 + h1 * u1 + h2 * u2 + r
-        ratio = innov * innov / (gate2 * S)
-        if ratio > 1.0:
-            self._dx = self._dy = self._dz = 0.0
-            return ratio
-        self._apply(u0, u1, u2, v0, v1, v2, S, innov)
-        return ratio
-
-    def _apply(
-        self, u0: float, u1: float, u2: float, v0: float, v1: float, v2: float, S: float,
-        innov: float,
-    ) -> None:
-        """Kalman update with ``P H^T = [u; v]`` and innovation variance S, then the reset.
-
-        The error is applied to q and b at once, so a following update starts from a zero
-        error state as the sequential form requires.
-        """
-        A, B, C = self.A, self.B, self.C
-        s = 1.0 / S
-        # Covariance: P -= (P H^T)(P H^T)^T / S (symmetric rank-1 downdate)
-        su0, su1, su2 = u0 * s, u1 * s, u2 * s
-        A[0] -= su0 * u0
-        A[1] -= su0 * u1
-        A[2] -= su0 * u2
-        A[4] -= su1 * u1
-        A[5] -= su1 * u2
-        A[8] -= su2 * u2
-        A[3], A[6], A[7] = A[1], A[2], A[5]
-        B[0] -= su0 * v0
-        B[1] -= su0 * v1
-        B[2] -= su0 * v2
-        B[3] -= su1 * v0
-        B[4] -= su1 * v1
-        B[5] -= su1 * v2
-        B[6] -= su2 * v0
-        B[7] -= su2 * v1
-        B[8] -= su2 * v2
-        sv0, sv1, sv2 = v0 * s, v1 * s, v2 * s
-        C[0] -= sv0 * v0
-        C[1] -= sv0 * v1
-        C[2] -= sv0 * v2
-        C[4] -= sv1 * v1
-        C[5] -= sv1 * v2
-        C[8] -= sv2 * v2
-        C[3], C[6], C[7] = C[1], C[2], C[5]
-        # State correction dx = P H^T innov / S, applied: q <- dq(dth) q, b <- b + db
-        g = innov * s
-        self._dx, self._dy, self._dz = g * u0, g * u1, g * u2
-        ex, ey, ez = 0.5 * g * u0, 0.5 * g * u1, 0.5 * g * u2
+    def _correct(self, dx: float, dy: float, dz: float, dbx: float, dby: float,
+                 dbz: float) -> None:
+        """Apply an error-state correction: ``q <- dq(dth) q`` (dth NED, rad), ``b += db``."""
+        ex, ey, ez = 0.5 * dx, 0.5 * dy, 0.5 * dz
         w, x, y, z = self.qw, self.qx, self.qy, self.qz
         nw = w - ex * x - ey * y - ez * z
         nx = x + ex * w + ey * z - ez * y
         ny = y - ex * z + ey * w + ez * x
         nz = z + ex * y - ey * x + ez * w
-        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        n = 1.0 / _sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
         self.qw, self.qx, self.qy, self.qz = nw * n, nx * n, ny * n, nz * n
-        self.bx += g * v0
-        self.by += g * v1
-        self.bz += g * v2
+        self.bx += dbx
+        self.by += dby
+        self.bz += dbz
 
     def fuse_gravity(self) -> bool:
-        """Fuse the mean specific force of the cycle as a gravity direction. True if fused."""
+        """Fuse the mean specific force of the cycle as a gravity direction. True if fused.
+
+        Two sequential scalar updates, ``z_n.x`` measuring ``dth_y`` (H = e_y), then
+        ``-z_n.y`` measuring ``dth_x`` (H = e_x): ``P H^T`` is a column of P, no products.
+        """
         T = self.cum_t - self._last_t
         if T <= 0.0:
             return False
         inv = 1.0 / T
-        fn = (self.cum_vn - self._last_vn) * inv
-        fe = (self.cum_ve - self._last_ve) * inv
-        fd = (self.cum_vd - self._last_vd) * inv - G
-        self._last_vn, self._last_ve, self._last_vd = self.cum_vn, self.cum_ve, self.cum_vd
+        cvn, cve, cvd = self.cum_vn, self.cum_ve, self.cum_vd
+        fn = (cvn - self._last_vn) * inv
+        fe = (cve - self._last_ve) * inv
+        fd = (cvd - self._last_vd) * inv - G
+        self._last_vn = cvn
+        self._last_ve = cve
+        self._last_vd = cvd
         self._last_t = self.cum_t
-        norm = math.sqrt(fn * fn + fe * fe + fd * fd)
+        norm = _sqrt(fn * fn + fe * fe + fd * fd)
         dev = norm - G
         if dev < 0.0:
             dev = -dev
@@ -404,7 +416,7 @@ class AttitudeMekf:
             self.gravity_ratio = 0.0
             return False
         s = self.acc_noise
-        r = (s * s + self.acc_adapt * dev * dev) / (G * G)
+        r = (s * s + self.acc_adapt * dev * dev) * _INV_G2
         inv = 1.0 / norm
         # z_n = R f / |f| ~ (-dth... ): x component measures dth_y, -y measures dth_x.
         # The direction error near 180 deg (upside-down estimate) is not a small angle:
@@ -413,15 +425,90 @@ class AttitudeMekf:
         if fd > 0.0:  # estimate more than 90 deg off in tilt
             zx = 1.0 if zx >= 0.0 else -1.0
             zy = 1.0 if zy >= 0.0 else -1.0
-        # Gate far out (the adaptive noise already absorbs manoeuvres); 10 SD.
-        r1 = self._scalar_update(1, zx, r, 100.0)
-        # Sequential processing: the first update rotated the estimate by d = (dx, dy, dz)
-        # (NED), so the measured direction seen from the new estimate is z + d x z.
-        zz = fd * inv
-        zy = zy + self._dz * zx - self._dx * zz
-        r2 = self._scalar_update(0, -zy, r, 100.0)
+        P = self.P
+        (a00, a01, a02, a11, a12, a22, b00, b01, b02, b10, b11, b12, b20, b21, b22,
+         c00, c01, c02, c11, c12, c22) = P
+        # Gate far out (the adaptive noise already absorbs manoeuvres): 10 SD, gate^2 = 100.
+        # 1) H = e_y, innovation zx: P H^T = (A[:, 1]; B[1, :])
+        S = a11 + r
+        r1 = zx * zx / (100.0 * S)
+        if r1 <= 1.0:
+            u0, u1, u2, v0, v1, v2 = a01, a11, a12, b10, b11, b12
+            k = 1.0 / S
+            s0, s1, s2 = u0 * k, u1 * k, u2 * k
+            a00 -= s0 * u0
+            a01 -= s0 * u1
+            a02 -= s0 * u2
+            a11 -= s1 * u1
+            a12 -= s1 * u2
+            a22 -= s2 * u2
+            b00 -= s0 * v0
+            b01 -= s0 * v1
+            b02 -= s0 * v2
+            b10 -= s1 * v0
+            b11 -= s1 * v1
+            b12 -= s1 * v2
+            b20 -= s2 * v0
+            b21 -= s2 * v1
+            b22 -= s2 * v2
+            s0, s1, s2 = v0 * k, v1 * k, v2 * k
+            c00 -= s0 * v0
+            c01 -= s0 * v1
+            c02 -= s0 * v2
+            c11 -= s1 * v1
+            c12 -= s1 * v2
+            c22 -= s2 * v2
+            g = zx * k
+            dx, dy, dz = g * u0, g * u1, g * u2
+            ex, ey, ez = g * v0, g * v1, g * v2
+        else:
+            dx = dy = dz = ex = ey = ez = 0.0
+        # 2) Sequential processing: the first update rotated the estimate by d (NED), so the
+        # measured direction seen from the new estimate is z + d x z. H = e_x, innov -zy.
+        zy = zy + dz * zx - dx * (fd * inv)
+        S = a00 + r
+        r2 = zy * zy / (100.0 * S)
+        if r2 <= 1.0:
+            u0, u1, u2, v0, v1, v2 = a00, a01, a02, b00, b01, b02
+            k = 1.0 / S
+            s0, s1, s2 = u0 * k, u1 * k, u2 * k
+            a00 -= s0 * u0
+            a01 -= s0 * u1
+            a02 -= s0 * u2
+            a11 -= s1 * u1
+            a12 -= s1 * u2
+            a22 -= s2 * u2
+            b00 -= s0 * v0
+            b01 -= s0 * v1
+            b02 -= s0 * v2
+            b10 -= s1 * v0
+            b11 -= s1 * v1
+            b12 -= s1 * v2
+            b20 -= s2 * v0
+            b21 -= s2 * v1
+            b22 -= s2 * v2
+            s0, s1, s2 = v0 * k, v1 * k, v2 * k
+            c00 -= s0 * v0
+            c01 -= s0 * v1
+            c02 -= s0 * v2
+            c11 -= s1 * v1
+            c12 -= s1 * v2
+            c22 -= s2 * v2
+            g = -zy * k
+            dx += g * u0
+            dy += g * u1
+            dz += g * u2
+            ex += g * v0
+            ey += g * v1
+            ez += g * v2
         self.gravity_ratio = r1 if r1 > r2 else r2
         self.gravity_fused += 1
+        if r1 <= 1.0 or r2 <= 1.0:
+            P[0], P[1], P[2], P[3], P[4], P[5] = a00, a01, a02, a11, a12, a22
+            P[6], P[7], P[8], P[9], P[10], P[11] = b00, b01, b02, b10, b11, b12
+            P[12], P[13], P[14] = b20, b21, b22
+            P[15], P[16], P[17], P[18], P[19], P[20] = c00, c01, c02, c11, c12, c22
+            self._correct(dx, dy, dz, ex, ey, ez)
         return True
 
     def field_to_ned(self, mx: float, my: float, mz: float) -> tuple[float, float, float]:
@@ -446,33 +533,118 @@ class AttitudeMekf:
         if h2 < 1e-8:
             self.heading_rejected += 1
             return False
-        innov = _wrap(self.decl - math.atan2(me, mn))
+        innov = _wrap(self.decl - _atan2(me, mn))
         if not self.heading_aligned:
             # First field after a start without one: rotate about NED z, no update.
             self._yaw_reset(innov)
-            self.incl_ref = math.atan2(md, math.sqrt(h2))
+            self.incl_ref = _atan2(md, _sqrt(h2))
             self.heading_aligned = True
             return True
-        r = self.mag_noise * self.mag_noise / h2
+        sm2 = self.mag_noise * self.mag_noise
+        gate2 = self.mag_gate2
+        P = self.P
+        (a00, a01, a02, a11, a12, a22, b00, b01, b02, b10, b11, b12, b20, b21, b22,
+         c00, c01, c02, c11, c12, c22) = P
         # H of the tilt-compensated heading: a tilt error rotates the field's vertical part
-        # into the horizontal plane, d(heading)/d(dth) = [m_d m_n, m_d m_e, -h^2] / h^2.
+        # into the horizontal plane, d(heading)/d(dth) = [m_d m_n, m_d m_e, -h^2] / h^2,
+        # H = [h0, h1, 1].
         k = md / h2 * self.heading_coupling
-        ratio = self._update(-k * mn, -k * me, 1.0, innov, r, self.mag_gate2)
+        h0 = -k * mn
+        h1 = -k * me
+        u0 = a00 * h0 + a01 * h1 + a02
+        u1 = a01 * h0 + a11 * h1 + a12
+        u2 = a02 * h0 + a12 * h1 + a22
+        v0 = b00 * h0 + b10 * h1 + b20
+        v1 = b01 * h0 + b11 * h1 + b21
+        v2 = b02 * h0 + b12 * h1 + b22
+        S = h0 * u0 + h1 * u1 + u2 + sm2 / h2
+        ratio = innov * innov / (gate2 * S)
         self.heading_ratio = ratio
         if ratio > 1.0:
             self.heading_rejected += 1
             return False
         self.heading_fused += 1
+        kk = 1.0 / S
+        s0, s1, s2 = u0 * kk, u1 * kk, u2 * kk
+        a00 -= s0 * u0
+        a01 -= s0 * u1
+        a02 -= s0 * u2
+        a11 -= s1 * u1
+        a12 -= s1 * u2
+        a22 -= s2 * u2
+        b00 -= s0 * v0
+        b01 -= s0 * v1
+        b02 -= s0 * v2
+        b10 -= s1 * v0
+        b11 -= s1 * v1
+        b12 -= s1 * v2
+        b20 -= s2 * v0
+        b21 -= s2 * v1
+        b22 -= s2 * v2
+        s0, s1, s2 = v0 * kk, v1 * kk, v2 * kk
+        c00 -= s0 * v0
+        c01 -= s0 * v1
+        c02 -= s0 * v2
+        c11 -= s1 * v1
+        c12 -= s1 * v2
+        c22 -= s2 * v2
+        g = innov * kk
+        dx, dy, dz = g * u0, g * u1, g * u2
+        ex, ey, ez = g * v0, g * v1, g * v2
         if self.fuse_inclination:
             # Inclination: rotating by dth about the horizontal axis across the field
             # (-sin psi, cos psi, 0) tilts the field by that angle, so
             # incl_est = incl + (-sin psi dth_x + cos psi dth_y), H = [sin psi, -cos psi, 0];
-            # the heading update just applied (dx, dy) moved the estimate by its share.
-            h = math.sqrt(h2)
+            # the heading update just made (dx, dy) moved the estimate by its share.
+            h = _sqrt(h2)
             c, sn = mn / h, me / h
-            innov2 = self.incl_ref - math.atan2(md, h) + (-sn * self._dx + c * self._dy)
-            r2 = self.mag_noise * self.mag_noise / (h2 + md * md)
-            self.inclination_ratio = self._update(sn, -c, 0.0, innov2, r2, self.mag_gate2)
+            innov = self.incl_ref - _atan2(md, h) + (-sn * dx + c * dy)
+            u0 = a00 * sn - a01 * c
+            u1 = a01 * sn - a11 * c
+            u2 = a02 * sn - a12 * c
+            v0 = b00 * sn - b10 * c
+            v1 = b01 * sn - b11 * c
+            v2 = b02 * sn - b12 * c
+            S = sn * u0 - c * u1 + sm2 / (h2 + md * md)
+            ratio = innov * innov / (gate2 * S)
+            self.inclination_ratio = ratio
+            if ratio <= 1.0:
+                kk = 1.0 / S
+                s0, s1, s2 = u0 * kk, u1 * kk, u2 * kk
+                a00 -= s0 * u0
+                a01 -= s0 * u1
+                a02 -= s0 * u2
+                a11 -= s1 * u1
+                a12 -= s1 * u2
+                a22 -= s2 * u2
+                b00 -= s0 * v0
+                b01 -= s0 * v1
+                b02 -= s0 * v2
+                b10 -= s1 * v0
+                b11 -= s1 * v1
+                b12 -= s1 * v2
+                b20 -= s2 * v0
+                b21 -= s2 * v1
+                b22 -= s2 * v2
+                s0, s1, s2 = v0 * kk, v1 * kk, v2 * kk
+                c00 -= s0 * v0
+                c01 -= s0 * v1
+                c02 -= s0 * v2
+                c11 -= s1 * v1
+                c12 -= s1 * v2
+                c22 -= s2 * v2
+                g = innov * kk
+                dx += g * u0
+                dy += g * u1
+                dz += g * u2
+                ex += g * v0
+                ey += g * v1
+                ez += g * v2
+        P[0], P[1], P[2], P[3], P[4], P[5] = a00, a01, a02, a11, a12, a22
+        P[6], P[7], P[8], P[9], P[10], P[11] = b00, b01, b02, b10, b11, b12
+        P[12], P[13], P[14] = b20, b21, b22
+        P[15], P[16], P[17], P[18], P[19], P[20] = c00, c01, c02, c11, c12, c22
+        self._correct(dx, dy, dz, ex, ey, ez)
         return True
 
     def _yaw_reset(self, dpsi: float) -> None:
@@ -482,14 +654,16 @@ class AttitudeMekf:
         self.qx = c * x - s * y
         self.qy = c * y + s * x
         self.qz = c * z + s * w
-        A = self.A
-        A[2] = A[5] = A[6] = A[7] = 0.0
-        A[8] = 0.2 * 0.2
+        P = self.P
+        P[2] = P[4] = 0.0
+        P[5] = 0.2 * 0.2
 
     # ----------------------------------------------------------------- outputs
     def tilt_variance(self) -> float:
         """Variance (rad^2) of the tilt error (sum of the NED x and y error variances)."""
-        return self.A[0] + self.A[4]
+        P = self.P
+        return P[0] + P[3]
 
     def yaw_variance(self) -> float:
-        return self.A[8]
+        """Variance (rad^2) of the NED z (heading) error."""
+        return self.P[5]

@@ -44,6 +44,8 @@ from firmware.state import EstimatorState
 from hal.frames import G
 from hal.types import BaroSample, BatterySample, ImuSample, MagSample, PositionSample
 
+_atan2 = math.atan2
+_asin = math.asin
 _HEALTH_DIV = 4
 _MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
 _P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
@@ -110,6 +112,8 @@ class Estimator:
         self.dt_max = p("EKF_DT_MAX")
         self.gyr_sat = p("IMU_GYR_SAT")
         self.acc_sat = p("IMU_ACC_SAT")
+        self.gyr_sat2 = self.gyr_sat * self.gyr_sat
+        self.acc_sat2 = self.acc_sat * self.acc_sat
         self.gyr_off = (p("CAL_GYRO_X"), p("CAL_GYRO_Y"), p("CAL_GYRO_Z"))
         self.acc_off = (p("CAL_ACC_OFF_X"), p("CAL_ACC_OFF_Y"), p("CAL_ACC_OFF_Z"))
         self.acc_scl = (p("CAL_ACC_SCL_X"), p("CAL_ACC_SCL_Y"), p("CAL_ACC_SCL_Z"))
@@ -168,6 +172,7 @@ class Estimator:
             c.recover_time = p("HLT_RECOV_TIME")
         hm.tilt_var_max = p("HLT_TILT_STD") ** 2
         hm.imu_timeout_s = p("HLT_IMU_TIMEOUT")
+        self._imu_timeout_ns = hm.imu_timeout_s * 1e9
         hm.pos_timeout_s = p("POS_TIMEOUT")
         if self.div != old_div:
             self._count = 0
@@ -196,6 +201,7 @@ class Estimator:
             p("HLT_FAIL_TIME"), p("HLT_RECOV_TIME"), p("HLT_TILT_STD"),
             p("HLT_IMU_TIMEOUT"), p("POS_TIMEOUT"),
         )
+        self._imu_timeout_ns = self.health.imu_timeout_s * 1e9
         self.armed = False
         self._last_imu_ns = -1
         self._t_ns = 0  # time of the newest accepted IMU sample
@@ -207,9 +213,7 @@ class Estimator:
         self._init_mag_n = 0
         self._init_n = 0
         self._init_t = 0.0
-        # queued samples (newest wins)
-        self._mag_sum = [0.0, 0.0, 0.0]  # NED field samples since the last fusion
-        self._mag_n = 0
+        # queued samples (newest wins; the field samples are summed in self.att)
         self._mag_cycle = 0
         self._mag_seen = False
         self._mag_ns = 0
@@ -275,10 +279,12 @@ class Estimator:
         """Accept one IMU sample. False if it was rejected (and counted)."""
         gx, gy, gz = s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s
         ax, ay, az = s.accel_x_m_s2, s.accel_y_m_s2, s.accel_z_m_s2
-        gs, as_ = self.gyr_sat, self.acc_sat
-        # abs(nan) < x is False and abs(inf) < x is False: one comparison per value.
-        if not (abs(gx) < gs and abs(gy) < gs and abs(gz) < gs
-                and abs(ax) < as_ and abs(ay) < as_ and abs(az) < as_):
+        gs = self.gyr_sat2
+        as_ = self.acc_sat2
+        # Squares against squared limits: nan * nan < x and inf * inf < x are False, so one
+        # comparison per value rejects NaN, infinities and saturation alike.
+        if not (gx * gx < gs and gy * gy < gs and gz * gz < gs
+                and ax * ax < as_ and ay * ay < as_ and az * az < as_):
             self.rejects.imu_nonfinite += 1
             self._imu_rejected_cycle = True
             return False
@@ -290,10 +296,11 @@ class Estimator:
             return False
         self._last_imu_ns = self._t_ns = t
         # The gyro offset CAL_GYRO_* is the MEKF's initial bias (subtracted in propagate).
-        o, k = self.acc_off, self.acc_scl
-        ax = (ax - o[0]) * k[0]
-        ay = (ay - o[1]) * k[1]
-        az = (az - o[2]) * k[2]
+        ox, oy, oz = self.acc_off
+        kx, ky, kz = self.acc_scl
+        ax = (ax - ox) * kx
+        ay = (ay - oy) * ky
+        az = (az - oz) * kz
         if last < 0:
             self._init_accumulate(ax, ay, az, 0.0)
             return True
@@ -326,24 +333,22 @@ class Estimator:
         if not (abs(x) < _MAG_SAT and abs(y) < _MAG_SAT and abs(z) < _MAG_SAT):
             self.rejects.mag += 1
             return False
-        o, w, k, i = self.mag_off, self.mag_w, self.mag_mot, self._current_a
-        x -= o[0] + k[0] * i
-        y -= o[1] + k[1] * i
-        z -= o[2] + k[2] * i
-        mx = w[0] * x + w[1] * y + w[2] * z
-        my = w[3] * x + w[4] * y + w[5] * z
-        mz = w[6] * x + w[7] * y + w[8] * z
+        ox, oy, oz = self.mag_off
+        kx, ky, kz = self.mag_mot
+        w0, w1, w2, w3, w4, w5, w6, w7, w8 = self.mag_w
+        i = self._current_a
+        x -= ox + kx * i
+        y -= oy + ky * i
+        z -= oz + kz * i
+        mx = w0 * x + w1 * y + w2 * z
+        my = w3 * x + w4 * y + w5 * z
+        mz = w6 * x + w7 * y + w8 * z
         self._mag_seen = True
         self._mag_ns = s.timestamp_ns
         att = self.att
         if att.initialised:
             # Into NED with the attitude of (about) the sample time; averaged until fused.
-            n, e, d = att.field_to_ned(mx, my, mz)
-            acc = self._mag_sum
-            acc[0] += n
-            acc[1] += e
-            acc[2] += d
-            self._mag_n += 1
+            att.accumulate_field(mx, my, mz)
         else:
             si = self._init_mag
             si[0] += mx
@@ -427,16 +432,8 @@ class Estimator:
         # NED specific force is used: same stillness verdict, and no extra rotation per sample.
         done = self.gyro_cal.update(gx, gy, gz, fn, fe, fd - self.g, T)
         if done and self.boot_cal:
-            b = self.gyro_cal.bias
-            a.bx, a.by, a.bz = b
             # measured over >= CAL_STILL_TIME: std ~ noise/sqrt(n), a floor of 1e-3 rad/s
-            C = a.C
-            for i in range(9):
-                C[i] = 0.0
-            C[0] = C[4] = C[8] = 1.0e-3 * 1.0e-3
-            B = a.B
-            for i in range(9):
-                B[i] = 0.0
+            a.set_bias(self.gyro_cal.bias, 1.0e-3)
 
     def _mag_step(self) -> None:
         # Fused every EKF_MAG_DIV-th cycle as the mean of the NED samples since the last
@@ -445,24 +442,24 @@ class Estimator:
         if c < self.mag_div:
             self._mag_cycle = c
             return
-        n = self._mag_n
+        a = self.att
+        n = a.msum_count
         if n == 0:
             return
         self._mag_cycle = 0
-        acc = self._mag_sum
         k = 1.0 / n
-        mn, me, md = acc[0] * k, acc[1] * k, acc[2] * k
-        acc[0] = acc[1] = acc[2] = 0.0
-        self._mag_n = 0
+        mn, me, md = a.msum_n * k, a.msum_e * k, a.msum_d * k
+        a.msum_n = a.msum_e = a.msum_d = 0.0
+        a.msum_count = 0
         f = self.mag_field
         if f > 0.0:
             n2 = mn * mn + me * me + md * md
             lo, hi = (1.0 - self.mag_ftol) * f, (1.0 + self.mag_ftol) * f
             if not lo * lo < n2 < hi * hi:
                 self._mag_bad_cycle = True
-                self.att.heading_rejected += 1
+                a.heading_rejected += 1
                 return
-        if not self.att.fuse_field_ned(mn, me, md):
+        if not a.fuse_field_ned(mn, me, md):
             self._mag_bad_cycle = True
 
     def _vertical_step(self) -> None:
@@ -474,9 +471,11 @@ class Estimator:
         self._nav_count = 0
         self._nav_skip = False
         a = self.att
-        T = a.cum_t - self._v_mark_t
-        ad = (a.cum_vd - self._v_mark_vd) / T if T > 0.0 else 0.0
-        self._v_mark_t, self._v_mark_vd = a.cum_t, a.cum_vd
+        ct, cvd = a.cum_t, a.cum_vd
+        T = ct - self._v_mark_t
+        ad = (cvd - self._v_mark_vd) / T if T > 0.0 else 0.0
+        self._v_mark_t = ct
+        self._v_mark_vd = cvd
         v = self.vert
         v.predict(ad, T)
         if self._baro_pending:
@@ -487,18 +486,22 @@ class Estimator:
         if self._nav_skip:
             return
         a = self.att
-        T = a.cum_t - self._h_mark_t
+        ct, cvn, cve = a.cum_t, a.cum_vn, a.cum_ve
+        T = ct - self._h_mark_t
         if T > 0.0:
             inv = 1.0 / T
-            an = (a.cum_vn - self._h_mark_vn) * inv
-            ae = (a.cum_ve - self._h_mark_ve) * inv
+            an = (cvn - self._h_mark_vn) * inv
+            ae = (cve - self._h_mark_ve) * inv
         else:
             an = ae = 0.0
-        self._h_mark_t, self._h_mark_vn, self._h_mark_ve = a.cum_t, a.cum_vn, a.cum_ve
+        self._h_mark_t = ct
+        self._h_mark_vn = cvn
+        self._h_mark_ve = cve
         h = self.horiz
         v = self.vert
         h.predict(an, ae, T)
-        h.record(self._t_ns, v.x[0], v.x[1])
+        x = v.x
+        h.record(self._t_ns, x[0], x[1])
         if self._pos_pending:
             self._pos_pending = False
             t_valid, n, e, d, std = self._pos
@@ -509,7 +512,6 @@ class Estimator:
                 return
             if not was_aligned or not self._vert_aligned_to_fix:
                 # Align the altitude to the fix; the baro bias takes up the difference.
-                x = v.x
                 baro_alt = -x[0] + x[3]
                 v.reset(d, std, baro_alt + d, 0.3)
                 self._vert_aligned_to_fix = True
@@ -567,23 +569,39 @@ class Estimator:
     def output(self, state: EstimatorState) -> None:
         """Fill the preallocated state (NED, FRD, body->NED quaternion; see firmware/state)."""
         a = self.att
-        state.timestamp_ns = self._t_ns
+        t = self._t_ns
+        state.timestamp_ns = t
         if not a.initialised:
             state.flags = _F_NOT_INIT
             state.attitude_valid = state.altitude_valid = state.position_valid = False
             return
-        w, x, y, z = a.qw, a.qx, a.qy, a.qz
-        state.q_w, state.q_x, state.q_y, state.q_z = w, x, y, z
-        state.roll_rad = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        w = a.qw
+        x = a.qx
+        y = a.qy
+        z = a.qz
+        state.q_w = w
+        state.q_x = x
+        state.q_y = y
+        state.q_z = z
+        yy = y * y
+        state.roll_rad = _atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + yy))
         sp = 2.0 * (w * y - z * x)
-        state.pitch_rad = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
-        state.yaw_rad = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        state.rate_x_rad_s, state.rate_y_rad_s, state.rate_z_rad_s = a.wx, a.wy, a.wz
-        h, v = self.horiz, self.vert
-        state.pos_n_m, state.pos_e_m, state.pos_d_m = h.pn, h.pe, v.x[0]
-        state.vel_n_m_s, state.vel_e_m_s, state.vel_d_m_s = h.vn, h.ve, v.x[1]
-        state.accel_n_m_s2, state.accel_e_m_s2 = a.an, a.ae
-        state.accel_d_m_s2 = a.ad - v.x[2]
+        state.pitch_rad = _asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
+        state.yaw_rad = _atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (yy + z * z))
+        state.rate_x_rad_s = a.wx
+        state.rate_y_rad_s = a.wy
+        state.rate_z_rad_s = a.wz
+        h = self.horiz
+        vd, vv, vab, _ = self.vert.x
+        state.pos_n_m = h.pn
+        state.pos_e_m = h.pe
+        state.pos_d_m = vd
+        state.vel_n_m_s = h.vn
+        state.vel_e_m_s = h.ve
+        state.vel_d_m_s = vv
+        state.accel_n_m_s2 = a.an
+        state.accel_e_m_s2 = a.ae
+        state.accel_d_m_s2 = a.ad - vab
         hm = self.health
         flags = self._flags
         # IMU outage: no IMU tick runs the health checks, so it is detected here against the
@@ -593,7 +611,7 @@ class Estimator:
             newest = self._baro_ns
         if self._pos_ns > newest:
             newest = self._pos_ns
-        if (newest - self._t_ns) * 1e-9 > hm.imu_timeout_s:
+        if newest - t > self._imu_timeout_ns:
             hm.attitude.force_bad()
             flags |= _F_ATT_BAD
         state.flags = flags

@@ -26,6 +26,9 @@ from __future__ import annotations
 
 import math
 
+# A ring entry (one preallocated list each, rewritten in place): time of validity (ns, int),
+# north p and v, east p and v, vertical d and v (m, m/s), covariance p00, p01, p11.
+
 
 class HorizontalKf:
     """North/east position and velocity; see the module docstring."""
@@ -45,16 +48,8 @@ class HorizontalKf:
         self.aligned = False
         n = buffer_len
         self._n = n
-        self._t = [0] * n
-        self._pn = [0.0] * n
-        self._vn = [0.0] * n
-        self._pe = [0.0] * n
-        self._ve = [0.0] * n
-        self._d = [0.0] * n
-        self._vd = [0.0] * n
-        self._c00 = [0.0] * n
-        self._c01 = [0.0] * n
-        self._c11 = [0.0] * n
+        self._ring: list[list[float]] = [[0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                                         for _ in range(n)]
         self._head = -1
         self._count = 0
         self.now_ns = 0
@@ -70,19 +65,23 @@ class HorizontalKf:
         if T <= 0.0:
             return
         h = 0.5 * T * T
-        vn, ve = self.vn, self.ve
+        vn = self.vn
+        ve = self.ve
         self.pn += vn * T + a_n * h
         self.vn = vn + a_n * T
         self.pe += ve * T + a_e * h
         self.ve = ve + a_e * T
-        p01, p11 = self.p01, self.p11
-        q = self.sa2
-        p00 = self.p00 + 2.0 * T * p01 + T * T * p11 + q * T * h * (2.0 / 3.0)
-        p01 = p01 + T * p11 + q * h
-        p11 = p11 + q * T
+        p01 = self.p01
+        p11 = self.p11
+        qh = self.sa2 * h
+        p00 = self.p00 + 2.0 * T * p01 + T * T * p11 + qh * T * (2.0 / 3.0)
+        p01 = p01 + T * p11 + qh
+        p11 = p11 + self.sa2 * T
         if p00 > 1.0e8:  # dead-reckoning for a long time: keep the numbers finite
             p00, p01, p11 = 1.0e8, 0.0, min(p11, 1.0e4)
-        self.p00, self.p01, self.p11 = p00, p01, p11
+        self.p00 = p00
+        self.p01 = p01
+        self.p11 = p11
 
     def record(self, t_ns: int, down_m: float, vel_down_m_s: float) -> None:
         """Store the present state (and the vertical d, v) at time t_ns in the ring."""
@@ -92,24 +91,25 @@ class HorizontalKf:
         self._head = i
         if self._count < self._n:
             self._count += 1
-        self._t[i] = t_ns
-        self._pn[i] = self.pn
-        self._vn[i] = self.vn
-        self._pe[i] = self.pe
-        self._ve[i] = self.ve
-        self._d[i] = down_m
-        self._vd[i] = vel_down_m_s
-        self._c00[i] = self.p00
-        self._c01[i] = self.p01
-        self._c11[i] = self.p11
+        e = self._ring[i]
+        e[0] = t_ns
+        e[1] = self.pn
+        e[2] = self.vn
+        e[3] = self.pe
+        e[4] = self.ve
+        e[5] = down_m
+        e[6] = vel_down_m_s
+        e[7] = self.p00
+        e[8] = self.p01
+        e[9] = self.p11
         self.now_ns = t_ns
 
     def _find(self, t_ns: int) -> int:
         """Index of the newest entry not after t_ns, -1 if none is old enough."""
         i = self._head
-        t = self._t
+        ring = self._ring
         for _ in range(self._count):
-            if t[i] <= t_ns:
+            if ring[i][0] <= t_ns:
                 return i
             i -= 1
             if i < 0:
@@ -123,6 +123,7 @@ class HorizontalKf:
         the filter to the fix instead of being gated.
         """
         r = std_m * std_m
+        ring = self._ring
         if not self.aligned or self.p00 > 1.0e4:
             self.pn, self.pe = north_m, east_m
             if not self.aligned:
@@ -130,7 +131,7 @@ class HorizontalKf:
             self.p00, self.p01, self.p11 = r, 0.0, self.p11 if self.aligned else 1.0
             self.aligned = True
             if self._count:
-                self.d_at_fix = self._d[self._head]
+                self.d_at_fix = ring[self._head][5]
             self._count = 0  # history before the alignment is meaningless now
             self.ratio = 0.0
             return 0.0
@@ -143,16 +144,18 @@ class HorizontalKf:
             self.too_old += 1
             return math.inf
         # Prior at the validity time: the entry advanced by dt (state and covariance).
-        dt_s = (t_valid_ns - self._t[i]) * 1e-9
-        pn_m = self._pn[i] + self._vn[i] * dt_s
-        pe_m = self._pe[i] + self._ve[i] * dt_s
-        self.d_at_fix = self._d[i] + self._vd[i] * dt_s
+        e = ring[i]
+        t_i, pn_i, vn_i, pe_i, ve_i, d_i, vd_i, c00, c01, c11 = e
+        dt_s = (t_valid_ns - t_i) * 1e-9
+        pn_m = pn_i + vn_i * dt_s
+        pe_m = pe_i + ve_i * dt_s
+        d_fix = d_i + vd_i * dt_s
+        self.d_at_fix = d_fix
         q = self.sa2
-        c11 = self._c11[i]
-        c01 = self._c01[i] + dt_s * c11 + 0.5 * q * dt_s * dt_s
-        c00 = (self._c00[i] + 2.0 * dt_s * self._c01[i] + dt_s * dt_s * c11
-               + q * dt_s * dt_s * dt_s / 3.0)
-        c11 = c11 + q * dt_s
+        qd = q * dt_s
+        c00 = c00 + dt_s * (2.0 * c01 + dt_s * c11 + qd * dt_s * (1.0 / 3.0))
+        c01 = c01 + dt_s * c11 + 0.5 * qd * dt_s
+        c11 = c11 + qd
         S = c00 + r
         inn_n = north_m - pn_m
         inn_e = east_m - pe_m
@@ -161,66 +164,70 @@ class HorizontalKf:
         if ratio > 1.0:
             self.rejected += 1
             return ratio
-        k0, k1 = c00 / S, c01 / S
+        iS = 1.0 / S
+        k0 = c00 * iS
+        k1 = c01 * iS
+        kn1 = k1 * inn_n
+        ke1 = k1 * inn_e
+        dk = c01 * k1  # c01^2 / S
         # The entry becomes the posterior at the validity time, so that a later fix valid
         # before the next entry starts from a prior that already holds this one.
-        self._t[i] = t_valid_ns
-        self._pn[i] = pn_m + k0 * inn_n
-        self._vn[i] += k1 * inn_n
-        self._pe[i] = pe_m + k0 * inn_e
-        self._ve[i] += k1 * inn_e
-        self._d[i] = self.d_at_fix
-        self._c00[i] = c00 - c00 * c00 / S
-        self._c01[i] = c01 - c00 * c01 / S
-        self._c11[i] = c11 - c01 * c01 / S
+        e[0] = t_valid_ns
+        e[1] = pn_m + k0 * inn_n
+        e[2] = vn_i + kn1
+        e[3] = pe_m + k0 * inn_e
+        e[4] = ve_i + ke1
+        e[5] = d_fix
+        e[7] = c00 - c00 * k0
+        e[8] = c01 - c00 * k1
+        e[9] = c11 - dk
         self._last_valid_ns = t_valid_ns
         # Correct the entries after the validity time (history a later fix is compared
         # with), then the present state.
         j = i
-        t_list = self._t
         head = self._head
+        n = self._n
         while j != head:
             j += 1
-            if j == self._n:
+            if j == n:
                 j = 0
-            D = (t_list[j] - t_valid_ns) * 1e-9
+            e = ring[j]
+            D = (e[0] - t_valid_ns) * 1e-9
             kp = k0 + D * k1
-            self._pn[j] += kp * inn_n
-            self._vn[j] += k1 * inn_n
-            self._pe[j] += kp * inn_e
-            self._ve[j] += k1 * inn_e
+            e[1] += kp * inn_n
+            e[2] += kn1
+            e[3] += kp * inn_e
+            e[4] += ke1
             u0 = c00 + D * c01
-            self._c00[j] -= u0 * u0 / S
-            self._c01[j] -= u0 * c01 / S
-            self._c11[j] -= c01 * c01 / S
+            e[7] -= u0 * u0 * iS
+            e[8] -= u0 * k1
+            e[9] -= dk
+        D = (self.now_ns - t_valid_ns) * 1e-9
+        if D < 0.0:
+            D = 0.0
         if i != head:
-            D = (self.now_ns - t_valid_ns) * 1e-9
-            if D < 0.0:
-                D = 0.0
             kp = k0 + D * k1
             self.pn += kp * inn_n
-            self.vn += k1 * inn_n
+            self.vn += kn1
             self.pe += kp * inn_e
-            self.ve += k1 * inn_e
+            self.ve += ke1
             u0 = c00 + D * c01
-            self.p00 -= u0 * u0 / S
-            self.p01 -= u0 * c01 / S
-            self.p11 -= c01 * c01 / S
+            p00 = self.p00 - u0 * u0 * iS
+            p01 = self.p01 - u0 * k1
+            p11 = self.p11 - dk
         else:
             # The fix is newer than the last entry (valid after the last cycle): the present
             # state is that entry advanced to now; take the posterior and advance it.
-            D = (self.now_ns - t_valid_ns) * 1e-9
-            if D < 0.0:
-                D = 0.0
-            self.pn = self._pn[i] + self._vn[i] * D
-            self.vn = self._vn[i]
-            self.pe = self._pe[i] + self._ve[i] * D
-            self.ve = self._ve[i]
-            self.p00, self.p01, self.p11 = self._c00[i], self._c01[i], self._c11[i]
+            _, pn_i, vn_i, pe_i, ve_i, _, _, p00, p01, p11 = e
+            self.pn = pn_i + vn_i * D
+            self.vn = vn_i
+            self.pe = pe_i + ve_i * D
+            self.ve = ve_i
         # Guard against round-off making the covariance indefinite.
-        p00, p01, p11 = self.p00, self.p01, self.p11
         if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
             p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
-            self.p00, self.p11 = p00, p11
-            self.p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
+            p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
+        self.p00 = p00
+        self.p01 = p01
+        self.p11 = p11
         return ratio

@@ -41,7 +41,11 @@ def baro_altitude(pressure_pa: float, p0_pa: float) -> float:
 
 
 class VerticalKf:
-    """4-state vertical filter; see the module docstring. Units m, m/s, m/s^2."""
+    """4-state vertical filter; see the module docstring. Units m, m/s, m/s^2.
+
+    The covariance is kept as its 10 distinct entries, ``P = [P00, P01, P02, P03, P11, P12,
+    P13, P22, P23, P33]`` (state order d, v, ba, bb), and updated on locals.
+    """
 
     def __init__(
         self,
@@ -59,7 +63,7 @@ class VerticalKf:
         self.baro_gate2 = baro_gate_sd * baro_gate_sd
         self.pos_gate2 = pos_gate_sd * pos_gate_sd
         self.x = [0.0, 0.0, 0.0, 0.0]
-        self.P = [0.0] * 16
+        self.P = [0.0] * 10
         self.reset(0.0, 1.0)
         self.baro_ratio = 0.0
         self.pos_ratio = 0.0
@@ -70,91 +74,84 @@ class VerticalKf:
         """Restart at down position d (m) with zero speed and acceleration bias."""
         self.x[0], self.x[1], self.x[2], self.x[3] = d, 0.0, 0.0, bb
         P = self.P
-        for i in range(16):
+        for i in range(10):
             P[i] = 0.0
         P[0] = d_std * d_std
-        P[5] = 0.5 * 0.5
-        P[10] = 0.2 * 0.2
-        P[15] = bb_std * bb_std
+        P[4] = 0.5 * 0.5
+        P[7] = 0.2 * 0.2
+        P[9] = bb_std * bb_std
 
     def predict(self, a_down: float, T: float) -> None:
         """Propagate over T s with the mean NED-down kinematic acceleration a_down (m/s^2)."""
         if T <= 0.0:
             return
         x = self.x
-        a = a_down - x[2]
-        x[0] += x[1] * T + 0.5 * a * T * T
-        x[1] += a * T
+        x0, x1, x2, _ = x
+        a = a_down - x2
+        h = 0.5 * T * T
+        x[0] = x0 + x1 * T + a * h
+        x[1] = x1 + a * T
         # P <- Phi P Phi^T + Q, Phi = [[1, T, -h, 0], [0, 1, -T, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
         # (h = T^2/2), unrolled on the upper triangle.
         P = self.P
-        h = 0.5 * T * T
-        p00, p01, p02, p03 = P[0], P[1], P[2], P[3]
-        p11, p12, p13 = P[5], P[6], P[7]
-        p22, p23 = P[10], P[11]
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = P
         # rows: r0 = p0 + T p1 - h p2, r1 = p1 - T p2
-        r00 = p00 + T * p01 - h * p02
-        r01 = p01 + T * p11 - h * p12
         r02 = p02 + T * p12 - h * p22
-        r03 = p03 + T * p13 - h * p23
         r11 = p11 - T * p12
         r12 = p12 - T * p22
-        r13 = p13 - T * p23
-        r10 = p01 - T * p02
-        # columns with the same operation
         q = self.sa2
-        n00 = r00 + T * r01 - h * r02 + q * T * T * T / 3.0
-        n01 = r10 + T * r11 - h * r12 + q * h
-        n02 = r02
-        n11 = r11 - T * r12 + q * T
-        n12 = r12
-        n03, n13 = r03, r13
-        P[0], P[1], P[2], P[3] = n00, n01, n02, n03
-        P[4], P[5], P[6], P[7] = n01, n11, n12, n13
-        P[8], P[9], P[10], P[11] = n02, n12, p22 + self.sab2 * T, p23
-        P[12], P[13], P[14], P[15] = n03, n13, p23, P[15] + self.sbb2 * T
+        qT = q * T
+        P[0] = (p00 + T * p01 - h * p02) + T * (p01 + T * p11 - h * p12) - h * r02 \
+            + qT * T * T * (1.0 / 3.0)
+        P[1] = (p01 - T * p02) + T * r11 - h * r12 + qT * 0.5 * T
+        P[2] = r02
+        P[3] = p03 + T * p13 - h * p23
+        P[4] = r11 - T * r12 + qT
+        P[5] = r12
+        P[6] = p13 - T * p23
+        P[7] = p22 + self.sab2 * T
+        P[9] = p33 + self.sbb2 * T
 
-    def _update(self, h0: float, h3: float, innov: float, r: float, gate2: float) -> float:
-        """Scalar update with H = [h0, 0, 0, h3]; Huber-clipped at the gate. Returns ratio."""
+    def _apply(self, u0: float, u1: float, u2: float, u3: float, S: float,
+               innov: float) -> None:
+        """Kalman update with ``P H^T = u`` and innovation variance S."""
         P = self.P
-        u0 = P[0] * h0 + P[3] * h3
-        u1 = P[4] * h0 + P[7] * h3
-        u2 = P[8] * h0 + P[11] * h3
-        u3 = P[12] * h0 + P[15] * h3
-        S = h0 * u0 + h3 * u3 + r
-        ratio = innov * innov / (gate2 * S)
-        if ratio > 1.0:
-            S = innov * innov / gate2  # noise inflated so that the sample sits on the gate
         s = 1.0 / S
         a0, a1, a2, a3 = u0 * s, u1 * s, u2 * s, u3 * s
-        n00 = P[0] - a0 * u0
-        n01 = P[1] - a0 * u1
-        n02 = P[2] - a0 * u2
-        n03 = P[3] - a0 * u3
-        n11 = P[5] - a1 * u1
-        n12 = P[6] - a1 * u2
-        n13 = P[7] - a1 * u3
-        n22 = P[10] - a2 * u2
-        n23 = P[11] - a2 * u3
-        n33 = P[15] - a3 * u3
-        P[0], P[1], P[2], P[3] = n00, n01, n02, n03
-        P[4], P[5], P[6], P[7] = n01, n11, n12, n13
-        P[8], P[9], P[10], P[11] = n02, n12, n22, n23
-        P[12], P[13], P[14], P[15] = n03, n13, n23, n33
+        P[0] -= a0 * u0
+        P[1] -= a0 * u1
+        P[2] -= a0 * u2
+        P[3] -= a0 * u3
+        P[4] -= a1 * u1
+        P[5] -= a1 * u2
+        P[6] -= a1 * u3
+        P[7] -= a2 * u2
+        P[8] -= a2 * u3
+        P[9] -= a3 * u3
         x = self.x
         x[0] += a0 * innov
         x[1] += a1 * innov
         x[2] += a2 * innov
         x[3] += a3 * innov
-        return ratio
 
     def fuse_baro(self, altitude_m: float) -> float:
-        """Fuse a baro altitude (m, up, relative to the reference). Returns the test ratio."""
+        """Fuse a baro altitude (m, up, relative to the reference). Returns the test ratio.
+
+        H = [-1, 0, 0, 1]; beyond the gate the noise is inflated so that the sample sits on
+        it (Huber clipping, module docstring)."""
         x = self.x
-        innov = altitude_m - (-x[0] + x[3])
-        ratio = self._update(-1.0, 1.0, innov, self.baro_r, self.baro_gate2)
+        innov = altitude_m - (x[3] - x[0])
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = self.P
+        u0 = p03 - p00
+        u3 = p33 - p03
+        S = u3 - u0 + self.baro_r
+        gate2 = self.baro_gate2
+        i2 = innov * innov
+        ratio = i2 / (gate2 * S)
         if ratio > 1.0:
+            S = i2 / gate2  # noise inflated so that the sample sits on the gate
             self.baro_clipped += 1
+        self._apply(u0, p13 - p01, p23 - p02, u3, S, innov)
         self.baro_ratio = ratio
         return ratio
 
@@ -168,14 +165,14 @@ class VerticalKf:
         Outliers beyond POS_GATE are rejected (returns the ratio, > 1).
         """
         innov = down_m - d_at_fix
-        r = std_m * std_m
-        S = self.P[0] + r
+        P = self.P
+        S = P[0] + std_m * std_m
         ratio = innov * innov / (self.pos_gate2 * S)
         self.pos_ratio = ratio
         if ratio > 1.0:
             self.pos_rejected += 1
             return ratio
-        self._update(1.0, 0.0, innov, r, self.pos_gate2)
+        self._apply(P[0], P[1], P[2], P[3], S, innov)
         return ratio
 
     @property

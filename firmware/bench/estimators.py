@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 from hal.frames import euler_from_quat, quat_mul, wrap_pi
@@ -87,8 +88,9 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
 
     est = Estimator(params, None)
     st = EstimatorState()
-    dispatch = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro,
-                "pos": est.update_position, "bat": est.update_battery}
+    dispatch: dict[str, Callable[[Any], bool]] = {
+        "imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro,
+        "pos": est.update_position, "bat": est.update_battery}
     att_err: list[float] = []
     hdg_err: list[float] = []
     alt_err: list[float] = []
@@ -123,8 +125,9 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
     costs = []
     for _ in range(_COST_RUNS):
         e2 = Estimator(params, None)
-        calls = {"imu": e2.update_imu, "mag": e2.update_mag, "baro": e2.update_baro,
-                 "pos": e2.update_position, "bat": e2.update_battery}
+        calls: dict[str, Callable[[Any], bool]] = {
+            "imu": e2.update_imu, "mag": e2.update_mag, "baro": e2.update_baro,
+            "pos": e2.update_position, "bat": e2.update_battery}
         feed = [(calls[kind], s) for kind, s in rec.events]
         t0 = time.perf_counter()
         for i, (f, s) in enumerate(feed):
