@@ -293,7 +293,7 @@ def still_segments(
             nn = math.sqrt(ca[0] ** 2 + ca[1] ** 2 + ca[2] ** 2) * math.sqrt(
                 m[0] ** 2 + m[1] ** 2 + m[2] ** 2)
             if nn > 0.0 and dot / nn >= cos_turn:
-                cur[1] = t
+                cur[1] = t + dt  # the last sample covers dt
                 for j in range(3):
                     cur[2 + j] += m[j]
                     cur[5 + j] += gm[j]
@@ -302,7 +302,7 @@ def still_segments(
                 win_n = 0
                 continue
         close()
-        cur = [win_start, t, m[0], m[1], m[2], gm[0], gm[1], gm[2], 1.0, float(win_n)]
+        cur = [win_start, t + dt, m[0], m[1], m[2], gm[0], gm[1], gm[2], 1.0, float(win_n)]
         win_n = 0
     close()
     return out

@@ -106,6 +106,13 @@ def _columns(log: Any, topic: str, fields: Sequence[str], what: str) -> tuple[An
             raise CalibrationError(f"{what}: {topic} records without field {f!r}")
         cols.append(np.asarray(col, dtype=float))
     times = np.asarray(t.times, dtype=np.int64)
+    dev = t.columns.get("device_id")
+    if dev is not None and None not in dev and len(set(dev)) > 1:
+        # several sensors on one topic: the one with most samples (the primary)
+        ids, counts = np.unique(np.asarray(dev, dtype=np.int64), return_counts=True)
+        keep = np.asarray(dev, dtype=np.int64) == ids[np.argmax(counts)]
+        times = times[keep]
+        cols = [c[keep] for c in cols]
     return times, cols
 
 

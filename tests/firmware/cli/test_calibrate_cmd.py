@@ -225,3 +225,48 @@ def test_help_documents_the_procedures(capsys):
     for word in ("still for about 2 s", "upside down", "--dry-run", "--params", "MCR_STATE_DIR",
                  "/var/lib/mcr/params.txt"):
         assert word in out, word
+
+
+def _synthetic_six_pose_log(d: Path) -> Path:
+    """An IMU-only log written through the companion's logger: the primary IMU (device 1)
+    in the six poses and level again at the end (a seventh still pose, so the fit is
+    over-determined), a second IMU (device 2) on the same topic reading rubbish."""
+    import numpy as np
+
+    from firmware.bridge.records import Kind
+    from firmware.companion.logger import McapLogger
+    from hal.frames import G
+
+    k, o = np.array([1.01, 0.99, 1.02]), np.array([0.2, -0.1, 0.3])
+    rng = np.random.default_rng(5)
+    lg = McapLogger(d, boot_ns=0)
+    lg.start()
+    poses = [(0, 0, -1), (0, 1, 0), (0, 0, 1), (0, -1, 0), (-1, 0, 0), (1, 0, 0), (0, 0, -1)]
+    t = 0
+    for f in poses:
+        for i in range(2000):  # 1.5 s still at 1 kHz, then 0.5 s being moved
+            moving = i >= 1500
+            a = k * G * np.array(f, float) + o + rng.normal(0.0, 0.05, 3)
+            g = rng.normal(0.0, 0.5 if moving else 0.002, 3)
+            lg.on_record(Kind.IMU, t, (1, *g, *(a + (rng.normal(0.0, 3.0, 3) if moving
+                                                    else 0.0)), 25.0))
+            if i % 4 == 0:
+                lg.on_record(Kind.IMU, t + 1, (2, 0.0, 0.0, 0.0, *rng.normal(0, 50, 3), 25.0))
+            t += 1_000_000
+            if i % 100 == 0:
+                lg.poll(t)
+    lg.close()
+    return Path(lg.status.path)
+
+
+def test_synthetic_log_two_imus_and_a_repeated_pose(tmp_path, capsys):
+    log = _synthetic_six_pose_log(tmp_path)
+    assert main(["calibrate", "accel", "--log", str(log), "--dry-run", "--json",
+                 "--params", str(tmp_path / "p.txt")]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["quality"]["poses_used"] == 7 and not res["quality"]["exactly_determined"]
+    assert 0.0 < res["quality"]["residual_rms_m_s2"] < 0.01
+    p = res["params"]
+    for i, ax in enumerate("XYZ"):
+        assert abs(p[f"CAL_ACC_OFF_{ax}"] - (0.2, -0.1, 0.3)[i]) < 0.01
+        assert abs(p[f"CAL_ACC_SCL_{ax}"] - 1.0 / (1.01, 0.99, 1.02)[i]) < 1e-3
