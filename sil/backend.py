@@ -257,19 +257,21 @@ class SilBackend:
         m = self.model
         s0, s1 = self.servo_models
         e0, e1 = self.esc_models
-        h, h_ns = self.h, self.h_ns
+        h = self.h
+        # the ESC commands change only between loop ticks
+        m.w1_cmd = e0.w_cmd
+        m.w2_cmd = e1.w_cmd
+        held = self.held
         for _ in range(self.substeps):
             s0.step()
             s1.step()
             m.d_roll = s0.position
             m.d_pitch = s1.position
-            m.w1_cmd = e0.w_cmd
-            m.w2_cmd = e1.w_cmd
-            if self.held:
+            if held:
                 self._hold_step(h)
             else:
                 m.step(h)
-            self.t_ns += h_ns
+        self.t_ns += self.period_ns  # substeps * h_ns
         self._sample()
 
     def _hold_step(self, h: float) -> None:
