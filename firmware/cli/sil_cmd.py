@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vehicle", default=None, help="vehicle file (TOML) instead of the shipped one")
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE",
+                   help="start from this parameter file (the companion's format, e.g. written "
+                        "by mcr calibrate); --param overrides it")
     p.add_argument("--physics-hz", type=int, default=500, help="physics rate, >= 500 Hz")
     p.add_argument("--hal", choices=("sil", "emulated"), default="sil",
                    help="sil: simulated devices; emulated: the board's real drivers on "
@@ -78,11 +81,19 @@ def _grasp_scenarios() -> dict[str, tuple[str, float]]:
     return GRASP_SCENARIOS
 
 
-def _params(overrides: list[tuple[str, str]]):  # type: ignore[no-untyped-def]
+def _params(overrides: list[tuple[str, str]], path: Path | None = None):  # type: ignore[no-untyped-def]
     from firmware.errors import ParamError
     from firmware.param_defs import default_table
 
     table = default_table()
+    if path is not None:
+        from firmware.companion import param_store
+
+        if not path.is_file():
+            raise ParamError(f"parameter file {path}: no such file")
+        res = param_store.load_into(path, table)
+        if res.problems:
+            raise ParamError(f"parameter file {path}: {res.problems[0]}")
     values: dict[str, object] = {}
     for name, text in overrides:
         d = table.definition(name)
@@ -165,14 +176,14 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario in _grasp_scenarios():
         from sil.grasp_world import grasp_cli
 
-        return int(grasp_cli(args, _params(args.param), write_json_atomic))
+        return int(grasp_cli(args, _params(args.param, args.params), write_json_atomic))
     if args.scenario not in SCENARIOS:
         known = ", ".join(sorted(set(SCENARIOS) | set(_grasp_scenarios())))
         raise ScenarioError(f"unknown scenario {args.scenario!r} (known: {known})")
     if args.physics_hz < 500:
         raise ScenarioError(f"--physics-hz must be >= 500, got {args.physics_hz}")
     vehicle = load_vehicle(args.vehicle) if args.vehicle else None
-    params = _params(args.param)
+    params = _params(args.param, args.params)
     progress = not args.quiet and sys.stderr.isatty()
     if not args.quiet:
         print(f"mcr sil: scenario {args.scenario}, seed {args.seed}", file=sys.stderr)

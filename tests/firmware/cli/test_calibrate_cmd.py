@@ -19,7 +19,6 @@ import pytest
 from firmware.cli.main import main
 from firmware.companion import param_store
 from firmware.param_defs import default_table
-from sil.handling import run_handling
 
 
 def _record(tmp: Path, scenario: str, *extra: str) -> tuple[Path, dict]:
@@ -64,11 +63,13 @@ def calibrated(accel_rec, mag_rec, cm_rec, tmp_path_factory):
 
 
 def _fly_with(path: Path, scenario: str) -> dict:
-    table = default_table()
-    res = param_store.load_into(path, table)  # the companion's load path
-    assert not res.problems
-    summary, _ = run_handling(scenario, params=table)
-    return summary
+    """``mcr sil --scenario S --params FILE``: exit 0 when the scenario passes."""
+    summary = path.parent / f"{scenario}-after.json"
+    rc = main(["sil", "--scenario", scenario, "--params", str(path), "--no-log", "--quiet",
+               "--summary", str(summary)])
+    s = json.loads(summary.read_text())
+    assert rc == (0 if s["passed"] else 1)
+    return s
 
 
 def test_accel_recovers_the_injected_offset_and_scale(accel_rec, calibrated):
@@ -215,6 +216,16 @@ def test_compassmot_recovers_the_current_coefficient(cm_rec, calibrated):
     k = before["truth"]["mag_per_amp"]  # raw-frame slope: through the soft iron
     for i, ax in enumerate("XYZ"):
         assert abs(res["params"][f"CAL_MAG_MOT_{ax}"] - k[i]) < 0.05 * max(abs(v) for v in k)
+
+
+def test_sil_refuses_a_bad_parameter_file(tmp_path, capsys):
+    bad = tmp_path / "params.txt"
+    bad.write_text("# mcr-params 1\nCAL_ACC_OFF_X\t0.1\n# crc32 00000000\n")
+    assert main(["sil", "--scenario", "calibrate-accel", "--params", str(bad), "--no-log",
+                 "--quiet"]) == 2
+    assert "checksum" in capsys.readouterr().err
+    assert main(["sil", "--scenario", "calibrate-accel", "--params", str(tmp_path / "no"),
+                 "--no-log", "--quiet"]) == 2
 
 
 def test_help_documents_the_procedures(capsys):
