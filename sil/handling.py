@@ -290,6 +290,9 @@ class HandledBackend(SilBackend):
         self.accel_error = accel_error
         if accel_error is not None:
             self.imu_model.effects.append(accel_error)
+        # the IMU model's own residual offset at the start (it random-walks by ~1e-3 m/s^2
+        # over a recording, ImuSpec.accel_bias_walk)
+        self.accel_residual0 = tuple(self.imu_model.ab)
         if iron is not None:
             self.mag_model = IronMag(self.mag_model, iron[0], iron[1])  # type: ignore[assignment]
         self.start_ns = options.start_ns
@@ -392,7 +395,7 @@ class HandlingFlight(Flight):
         out: dict[str, Any] = {}
         acc = be.accel_error  # type: ignore[attr-defined]
         if acc is not None:
-            ab = be.imu_model.ab  # the IMU model's own residual offset (tiny walk ignored)
+            ab = be.accel_residual0  # type: ignore[attr-defined]
             out["accel_offset"] = [round(acc.offset[i] + ab[i], 6) for i in range(3)]
             out["accel_scale"] = [round(1.0 / acc.scale[i], 6) for i in range(3)]
         mag = be.mag_model
