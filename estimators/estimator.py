@@ -11,12 +11,13 @@ Scheduling. The gyro is integrated on every IMU sample; the filter cycle (covari
 prediction and fusions) runs every EKF_DIV samples and its stages are spread over the
 consecutive IMU ticks of the cycle so that no single tick carries all of it::
 
-    phase 0: attitude covariance prediction + gravity fusion (+ stillness / boot gyro cal)
+    phase 0: attitude covariance prediction (every EKF_COV_DIV-th cycle, over the time since
+             the last one) + gravity fusion (+ stillness / boot gyro cal)
     phase 1: magnetometer fusion (every EKF_MAG_DIV-th cycle, mean of the queued samples)
     phase 2: vertical prediction + baro fusion          } every EKF_NAV_DIV-th cycle
     phase 3: horizontal prediction, state buffer,       } (newest baro sample and fix)
              position-fix fusion (latency compensated)  }
-    phase 4: health checks (every 4th cycle)
+    phase 4: health checks (every 20 IMU samples, 25 Hz at 500 Hz)
 
 (with EKF_DIV < 5 the later phases share the last tick).
 
@@ -46,7 +47,9 @@ from hal.types import BaroSample, BatterySample, ImuSample, MagSample, PositionS
 
 _atan2 = math.atan2
 _asin = math.asin
-_HEALTH_DIV = 4
+# Health checks every this many IMU samples (25 Hz at 500 Hz): the checks have 0.5-1 s time
+# constants; the per-cycle rejection marks accumulate until then.
+_HEALTH_SAMPLES = 20
 _MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
 _P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
 
@@ -108,6 +111,8 @@ class Estimator:
     def _load_params(self) -> None:
         p = self._param
         self.div = max(1, int(p("EKF_DIV")))
+        self.health_div = max(1, _HEALTH_SAMPLES // self.div)
+        self.cov_div = max(1, int(p("EKF_COV_DIV")))
         self.dt_min = p("EKF_DT_MIN")
         self.dt_max = p("EKF_DT_MAX")
         self.gyr_sat = p("IMU_GYR_SAT")
@@ -225,7 +230,8 @@ class Estimator:
         self._baro_ns = 0
         self._p0 = self.baro_p0
         self._pos_pending = False
-        self._pos = (0, 0.0, 0.0, 0.0, 0.0)
+        self._pos: PositionSample | None = None  # newest fix (immutable), fused next nav cycle
+        self._pos_std = 0.0  # its std, floored at POS_NOISE_MIN (m)
         self._pos_ns = 0
         self._pos_bad_cycle = False
         self._vert_aligned_to_fix = False
@@ -237,6 +243,7 @@ class Estimator:
         self._health_t = 0.0
         self._flags = _F_NOT_INIT
         self._health_count = 0
+        self._cov_count = 0
         self._nav_count = 0
         self._nav_skip = False
         self._build_schedule()
@@ -262,7 +269,11 @@ class Estimator:
 
     def _cycle_start(self) -> None:
         att = self.att
-        att.predict_covariance()
+        c = self._cov_count + 1
+        if c >= self.cov_div:
+            c = 0
+            att.predict_covariance()  # over the time since the last prediction
+        self._cov_count = c
         att.fuse_gravity()
         if not self.armed:
             self._stillness()
@@ -390,7 +401,8 @@ class Estimator:
             return False
         if std < self.pos_noise_min:
             std = self.pos_noise_min
-        self._pos = (s.timestamp_ns, n, e, d, std)
+        self._pos = s
+        self._pos_std = std
         self._pos_pending = True
         self._pos_ns = s.received_ns
         return True
@@ -504,9 +516,13 @@ class Estimator:
         h.record(self._t_ns, x[0], x[1])
         if self._pos_pending:
             self._pos_pending = False
-            t_valid, n, e, d, std = self._pos
+            fix = self._pos
+            if fix is None:
+                return
+            std = self._pos_std
+            d = fix.down_m
             was_aligned = h.aligned
-            ratio = h.fuse_position(t_valid, n, e, std)
+            ratio = h.fuse_position(fix.timestamp_ns, fix.north_m, fix.east_m, std)
             if ratio > 1.0:
                 self._pos_bad_cycle = True
                 return
@@ -519,10 +535,9 @@ class Estimator:
                 self._pos_bad_cycle = True
 
     def _health_step(self) -> None:
-        # Every HEALTH_DIV-th cycle (25 Hz at 100 Hz): the checks have 0.5-1 s time
-        # constants; the per-cycle rejection marks accumulate until then.
+        # Every health_div-th cycle (_HEALTH_SAMPLES).
         c = self._health_count + 1
-        if c < _HEALTH_DIV:
+        if c < self.health_div:
             self._health_count = c
             return
         self._health_count = 0

@@ -62,6 +62,11 @@ PARAMS: tuple[ParamDef, ...] = (
     # the newest baro sample and fix of each nav cycle are fused, older ones dropped.
     _i("EKF_NAV_DIV", 2, 1, 10, "", "filter cycles per altitude/position cycle"),
     _i("EKF_DIV", 5, 1, 50, "", "IMU samples per filter cycle (500/5 = 100 Hz)"),
+    # The attitude covariance changes by ~0.03 % per 10 ms cycle (sg^2 T against a tilt variance
+    # of ~1e-5 rad^2): predicting it every 2nd cycle (50 Hz, over the 20 ms since the last) and
+    # fusing gravity every cycle changes the benchmark's attitude RMS by < 0.002 deg and saves
+    # ~0.15 us per IMU sample (mcr bench estimators).
+    _i("EKF_COV_DIV", 2, 1, 10, "", "filter cycles per covariance prediction"),
     _f("EKF_DT_MIN", 2.0e-4, 1.0e-5, 0.01, "s", "smallest accepted IMU dt"),
     _f("EKF_DT_MAX", 0.02, 1.0e-3, 0.5, "s", "IMU dt clamp (missed samples)"),
     _f("EKF_INIT_TIME", 0.5, 0.0, 5.0, "s", "accel/mag averaging before init"),

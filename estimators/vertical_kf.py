@@ -116,23 +116,25 @@ class VerticalKf:
                innov: float) -> None:
         """Kalman update with ``P H^T = u`` and innovation variance S."""
         P = self.P
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = P
         s = 1.0 / S
         a0, a1, a2, a3 = u0 * s, u1 * s, u2 * s, u3 * s
-        P[0] -= a0 * u0
-        P[1] -= a0 * u1
-        P[2] -= a0 * u2
-        P[3] -= a0 * u3
-        P[4] -= a1 * u1
-        P[5] -= a1 * u2
-        P[6] -= a1 * u3
-        P[7] -= a2 * u2
-        P[8] -= a2 * u3
-        P[9] -= a3 * u3
+        P[0] = p00 - a0 * u0
+        P[1] = p01 - a0 * u1
+        P[2] = p02 - a0 * u2
+        P[3] = p03 - a0 * u3
+        P[4] = p11 - a1 * u1
+        P[5] = p12 - a1 * u2
+        P[6] = p13 - a1 * u3
+        P[7] = p22 - a2 * u2
+        P[8] = p23 - a2 * u3
+        P[9] = p33 - a3 * u3
         x = self.x
-        x[0] += a0 * innov
-        x[1] += a1 * innov
-        x[2] += a2 * innov
-        x[3] += a3 * innov
+        x0, x1, x2, x3 = x
+        x[0] = x0 + a0 * innov
+        x[1] = x1 + a1 * innov
+        x[2] = x2 + a2 * innov
+        x[3] = x3 + a3 * innov
 
     def fuse_baro(self, altitude_m: float) -> float:
         """Fuse a baro altitude (m, up, relative to the reference). Returns the test ratio.
