@@ -162,6 +162,11 @@ class RingReader:
         w = self._w[_COUNT]
         self._n = (w - min(w, self._cap)) & MASK
 
+    @property
+    def slot_size(self) -> int:
+        """Bytes per slot: the 4-byte sequence word, then the record."""
+        return self._slot
+
     def pending(self) -> int:
         w = self._w[_COUNT]
         return (w - self._n) & MASK

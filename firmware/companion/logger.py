@@ -37,11 +37,14 @@ from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
 
+import numpy as np
+
 from firmware import __version__
 from firmware.bridge.records import SPECS, TELEMETRY_FIELDS, Kind
 from firmware.companion.service import CommandSink
 from firmware.logs import schemas as S
 from firmware.logs.build import build_id
+from firmware.logs.bulk import SEQ_WORD, BulkKind
 from firmware.logs.mcap_format import MSG_HEAD
 from firmware.logs.mcap_writer import McapWriter
 from firmware.logs.protobuf import FlatCodec, encode
@@ -55,6 +58,14 @@ SECRET_PATTERN = re.compile(r"KEY|SECRET|PASS|TOKEN|SIGN", re.IGNORECASE)
 
 CHUNK_LIMIT_BYTES = 1 << 20
 """A chunk is also ended when it reaches this size (uncompressed), whatever the interval."""
+
+BULK_MIN_RECORDS = 32
+"""A kind with fewer records than this in one drain is encoded record by record (numpy's
+fixed cost per call is more than a struct per record for a few)."""
+
+RAW_LIMIT_BYTES = 4 << 20
+"""Ring slots kept for bulk encoding (:meth:`McapLogger.on_batch`) are encoded at this size
+at the latest (about 6 s of a 500 Hz flight), whatever the flush interval."""
 
 FILE_RE = re.compile(r"^(?P<boot>\d{8}T\d{6}Z)_(?P<seq>\d{3,})\.mcap$")
 
@@ -177,6 +188,13 @@ class McapLogger:
         self._writer: McapWriter | None = None
         self._handlers: dict[int, Callable[[int, tuple[object, ...]], None]] = {}
         self._fast: dict[int, _RecordEncoder] = {}  # kind id -> precompiled encoder
+        self._bulk: dict[int, BulkKind] = {}  # kind id -> numpy encoder, for _bulk_slot
+        self._bulk_slot = 0
+        self._raw: list[tuple[bytes, Sequence[int], Sequence[int]]] = []  # runs to encode
+        self._raw_bytes = 0
+        self._tel_t: dict[int, int] = {}
+        self._tel_mode: dict[int, int] = {}
+        self._tel_pose: dict[int, tuple[float, ...]] = {}
         self._seq: dict[int, int] = {}
         self._now = 0
         self._last_flush = 0
@@ -221,6 +239,11 @@ class McapLogger:
         params.subscribe(self._on_param_change)
 
     def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
+        if self._raw:
+            self._drain()  # records come out in the order they went in
+        self._record(kind, timestamp_ns, values)
+
+    def _record(self, kind: int, timestamp_ns: int, values: tuple[object, ...]) -> None:
         self._now = timestamp_ns
         handler = self._handlers.get(kind)
         if handler is None or self.status.state == LogState.CLOSED:
@@ -230,12 +253,30 @@ class McapLogger:
         except (struct.error, TypeError, ValueError, IndexError) as exc:
             self._bad(kind, timestamp_ns, exc)
 
-    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]) -> None:
+    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int],
+                 slot_size: int) -> None:
         """A run of raw ring records (:class:`firmware.companion.service.BatchService`):
-        the same messages as :meth:`on_record` of each, built with one precompiled struct
-        per record (``firmware.bridge.records`` layout -> MCAP Message record)."""
-        if self._writer is None or self.status.state == LogState.CLOSED:
+        the same messages as :meth:`on_record` of each. They are kept as they are and
+        encoded together when the chunk ends (:mod:`firmware.logs.bulk`), or at once, one
+        precompiled struct per record, when their layout does not allow that."""
+        if self._writer is None or self.status.state == LogState.CLOSED or not offsets:
             return
+        if slot_size != self._bulk_slot:
+            self._drain()
+            self._bulk = self._bulk_encoders(slot_size)
+            self._bulk_slot = slot_size
+        if not self._bulk or len(data) % slot_size:
+            self._encode_batch(data, offsets, kinds)
+            return
+        self._raw.append((data, offsets, kinds))
+        self._raw_bytes += len(data)
+        self._now = _TS.unpack_from(data, offsets[-1] + 4)[0]
+        if self._raw_bytes >= RAW_LIMIT_BYTES:
+            self._drain()
+
+    def _encode_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]
+                      ) -> None:
+        """Records of a run into the chunk now, one precompiled struct per record."""
         fast = self._fast
         chunk = self._chunk
         tel = _TELEMETRY
@@ -246,7 +287,7 @@ class McapLogger:
             if enc is None:  # EVENT, PARAM_SET ...: the general path
                 fields = SPECS[k].struct.unpack_from(data, off)  # type: ignore[index]
                 t = fields[2]
-                self.on_record(Kind(k), t, fields[3:])
+                self._record(k, t, fields[3:])
                 continue
             unpack, pack, args, ap = enc
             values = unpack(data, off)  # (timestamp_ns, fields ...)
@@ -272,6 +313,150 @@ class McapLogger:
                     self._pose(t, *(values[1 + i] for i in _POSE_IDX))  # type: ignore[arg-type]
         self._now = t
 
+    def _bulk_encoders(self, slot_size: int) -> dict[int, BulkKind]:
+        out = {}
+        for k in self._fast:
+            try:
+                out[k] = BulkKind(SPECS[k].fmt, S.record_codec(k), int(self._fast[k][2][2]),
+                                  slot_size)  # type: ignore[arg-type, call-overload]
+            except ValueError:
+                pass  # a layout that is not a byte copy: the per-record struct path
+        return out
+
+    def _drain(self) -> None:
+        """Encode the kept runs into the chunk, in ring order (see :meth:`on_batch`)."""
+        raw = self._raw
+        if not raw:
+            return
+        self._raw = []
+        self._raw_bytes = 0
+        now = self._now
+        try:
+            self._drain_bulk(raw)
+        finally:
+            self._now = now
+
+    def _drain_bulk(self, raw: list[tuple[bytes, Sequence[int], Sequence[int]]]) -> None:
+        slot = self._bulk_slot
+        if not all(isinstance(o, range) and o.start == SEQ_WORD and o.step == slot
+                   and len(o) * slot == len(d) for d, o, _ in raw) or slot % 8:
+            for d, o, k in raw:  # records lost inside a run: not whole runs of slots
+                self._encode_batch(d, o, k)
+            return
+        data = raw[0][0] if len(raw) == 1 else b"".join([r[0] for r in raw])
+        n = len(data) // slot
+        slots = np.frombuffer(data, np.uint8).reshape(n, slot)
+        karr = np.frombuffer(data, "<u2")[SEQ_WORD // 2::slot // 2]
+        ts_all = np.frombuffer(data, "<i8", n * slot // 8 - 1, SEQ_WORD + 4)[::slot // 8]
+        if ts_all.min() < 0:  # not an MCAP time: per record, counted as unloggable
+            for d, o, k in raw:
+                self._encode_batch(d, o, k)
+            return
+        counts = np.bincount(karr).tolist()
+        bulk = [k for k, c in enumerate(counts) if c >= BULK_MIN_RECORDS and k in self._bulk]
+        order = np.argsort(karr, kind="stable")  # by kind, ring order within a kind
+        bound = np.cumsum(counts).tolist()
+        sizes = np.zeros(len(counts), np.int64)
+        for k in bulk:
+            sizes[k] = self._bulk[k].size
+        lens = sizes[karr]  # bytes of each record's message, 0: not bulk-encoded
+        blobs: list[bytearray] = []
+        done: list[tuple[BulkKind, np.ndarray]] = []
+        actions: dict[int, list[tuple[str, int]]] = {}  # record -> derived messages after it
+        for k in bulk:
+            enc = self._bulk[k]
+            sel = order[bound[k] - counts[k]:bound[k]]
+            recs = enc.gather(slots, sel)
+            args = self._fast[k][2]
+            blobs.append(enc.encode(recs, args[3] + 1))  # type: ignore[operator]
+            args[3] = (args[3] + counts[k]) & 0xFFFFFFFF  # type: ignore[operator]
+            done.append((enc, sel))
+            if k == _TELEMETRY:
+                self._telemetry_actions(enc, recs, enc.timestamps(recs), sel, actions)
+        blob = b"".join(blobs)
+        in_order = lens[order]
+        start = np.empty(n, np.int64)
+        start[order] = np.cumsum(in_order) - in_order  # where in `blob`: kinds one by one
+        # each record's message (empty for the others), in ring order; bytes, not
+        # memoryviews: those are objects the garbage collector tracks, and a thousand
+        # of them at once start collections of the whole (SIL) heap
+        parts = [blob[x:y] for x, y in zip(start.tolist(), (start + lens).tolist(),
+                                           strict=True)]
+        stops = sorted(set(np.flatnonzero(lens == 0).tolist()).union(actions))
+        chunk = self._chunk
+        base_len = len(chunk)
+        extra: dict[int, int] = {}  # record -> bytes of the messages derived from it
+        a = 0
+        for i in stops:
+            if i > a:
+                chunk += b"".join(parts[a:i])
+            if parts[i]:
+                chunk += parts[i]
+                before = len(chunk)
+                for what, arg in actions[i]:
+                    if what == "mode":
+                        self._mode_change(self._tel_t[arg], self._tel_mode[arg])
+                    else:
+                        self._last_pose = self._tel_t[arg]
+                        self._pose(self._tel_t[arg], *self._tel_pose[arg])
+            else:  # encoded one by one (a rare kind), with what derives from it
+                before = len(chunk)
+                k = int(karr[i])
+                fields = SPECS[k].struct.unpack_from(data, i * slot + SEQ_WORD)  # type: ignore[index]
+                self._record(k, fields[2], fields[3:])
+            extra[i] = len(chunk) - before
+            a = i + 1
+        if a < n:
+            chunk += b"".join(parts[a:])
+        self._tel_t = self._tel_mode = self._tel_pose = {}
+        if not done:
+            return
+        incr = lens
+        if extra:
+            incr[list(extra)] += list(extra.values())
+        pos = base_len + np.cumsum(incr) - incr  # where each record's message starts
+        for enc, sel in done:
+            pairs = np.empty((len(sel), 2), np.uint64)
+            pairs[:, 0] = ts_all[sel]
+            pairs[:, 1] = pos[sel]
+            self._writer.message_sink(enc.cid)[1].frombytes(  # type: ignore[union-attr]
+                pairs.tobytes())
+
+    def _telemetry_actions(self, enc: BulkKind, recs: np.ndarray, ts: np.ndarray,
+                           sel: np.ndarray, actions: dict[int, list[tuple[str, int]]]) -> None:
+        """Mode changes and pose messages derived from TELEMETRY rows ``recs`` (records
+        ``sel`` of the drain), as :meth:`on_record` derives them."""
+        tlist = ts.tolist()
+        modes = enc.field(recs, _MODE_IDX).astype(np.int64)
+        prev = np.empty_like(modes)
+        prev[0] = self._last_mode
+        prev[1:] = modes[:-1]
+        changes = np.flatnonzero(modes != prev).tolist()
+        poses: list[int] = []
+        period = self._pose_period_ns
+        if period:
+            last = self._last_pose
+            for r, t in enumerate(tlist):
+                if t - last >= period:
+                    last = t
+                    poses.append(r)
+        rec_of = sel.tolist()
+        self._tel_t = {}
+        self._tel_mode = {}
+        self._tel_pose = {}
+        if changes:
+            mlist = modes.tolist()
+            for r in changes:
+                actions.setdefault(rec_of[r], []).append(("mode", r))
+                self._tel_t[r] = tlist[r]
+                self._tel_mode[r] = mlist[r]
+        if poses:
+            cols = [enc.field(recs, i)[poses].tolist() for i in _POSE_IDX]
+            for j, r in enumerate(poses):
+                actions.setdefault(rec_of[r], []).append(("pose", r))
+                self._tel_t[r] = tlist[r]
+                self._tel_pose[r] = tuple(c[j] for c in cols)
+
     def _bad(self, kind: int, t: int, exc: Exception) -> None:
         self.status.bad_records += 1
         if not self._reported_bad:
@@ -286,7 +471,8 @@ class McapLogger:
             return
         interval = self._flush_ns if state == LogState.OK else self._retry_ns
         if now_ns - self._last_flush >= interval or (
-                state == LogState.OK and self._writer.chunk_bytes >= CHUNK_LIMIT_BYTES):
+                state == LogState.OK
+                and self._writer.chunk_bytes + self._raw_bytes // 2 >= CHUNK_LIMIT_BYTES):
             self._last_flush = now_ns
             self._flush(now_ns)
 
@@ -294,6 +480,7 @@ class McapLogger:
         w = self._writer
         if w is None or self.status.state == LogState.CLOSED:
             return
+        self._drain()
         if self._fail_notice is not None:
             self._log(self._fail_notice[0], 4, self._fail_notice[1])
             self._fail_notice = None
@@ -496,6 +683,7 @@ class McapLogger:
         w = self._writer
         assert w is not None
         st = self.status
+        self._drain()
         self._write_status(now_ns)
         if not w.is_open and not self._open(now_ns):
             self._bound_backlog()
@@ -547,6 +735,7 @@ class McapLogger:
                 pass
 
 
+_TS = struct.Struct("<q")  # a record's timestamp_ns, after kind and sequence (u16 each)
 _TELEMETRY = int(Kind.TELEMETRY)
 _MODE_IDX = TELEMETRY_FIELDS.index("mode")
 _POSE_IDX = tuple(TELEMETRY_FIELDS.index(n) for n in

@@ -90,11 +90,11 @@ class Pump:
                 data, offsets = reader.read_batch(max_records - n)
                 if not offsets:
                     break
-                n += self._dispatch(data, offsets)
+                n += self._dispatch(data, offsets, reader.slot_size)
         self.records += n
         return n
 
-    def _dispatch(self, data: bytes, offsets: Sequence[int]) -> int:
+    def _dispatch(self, data: bytes, offsets: Sequence[int], slot_size: int) -> int:
         hv = memoryview(data).cast("H")
         if isinstance(offsets, range) and offsets.start == 4:
             kinds = hv[2::offsets.step >> 1].tolist()  # the u16 kind at each payload's start
@@ -108,7 +108,7 @@ class Pump:
         batch, per_kind = self._routes()
         for s in batch:
             try:
-                s.on_batch(data, offsets, kinds)
+                s.on_batch(data, offsets, kinds, slot_size)
             except Exception as exc:  # noqa: BLE001 - isolate services, see module doc
                 self._failed(s, "on_batch", exc)
         if per_kind:

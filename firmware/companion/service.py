@@ -44,8 +44,11 @@ class BatchService(Service, Protocol):
     """A service that takes the records of a whole ring run at once (the flight logger):
     the pump calls :meth:`on_batch` instead of :meth:`on_record`."""
 
-    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]) -> None:
+    def on_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int],
+                 slot_size: int) -> None:
         """Records ``i``: payload (``firmware.bridge.records`` layout: kind, sequence,
         timestamp_ns, then the fields of SPECS[kind]) at ``data[offsets[i]:]``, of kind id
-        ``kinds[i]`` (always a kind of SPECS), in ring order."""
+        ``kinds[i]`` (always a kind of SPECS), in ring order. ``data`` is a copy of ring
+        slots of ``slot_size`` bytes (a payload starts 4 bytes into its slot); ``data`` and
+        ``offsets`` are not modified later, so a service may keep them."""
         ...

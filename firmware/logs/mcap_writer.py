@@ -26,6 +26,8 @@ import zlib
 from array import array
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from firmware.logs import mcap_format as fmt
 from firmware.logs.mcap_format import MSG_HEAD, Op
 
@@ -301,8 +303,10 @@ class McapWriter:
             return
         size = len(chunk)
         used = [(cid, idx) for cid, idx in self._index.items() if idx]
-        start = min(min(idx[0::2]) for _, idx in used)
-        end = max(max(idx[0::2]) for _, idx in used)
+        times = [np.frombuffer(idx, np.uint64)[0::2] for _, idx in used]
+        start = int(min(t.min() for t in times))
+        end = int(max(t.max() for t in times))
+        del times  # the views export the arrays' buffers, which are emptied below
         data = self._zstd.compress(chunk) if self._zstd is not None else bytes(chunk)
         fields = (fmt.CHUNK_HEAD.pack(start, end, size, zlib.crc32(chunk))
                   + fmt.string(self._compression) + fmt.U64.pack(len(data)))

@@ -1,0 +1,127 @@
+"""Bulk encoding of ring records into MCAP Message records, one numpy pass per record kind.
+
+The flight logger (:class:`firmware.companion.logger.McapLogger`) keeps the raw ring slots it
+receives and encodes them when a chunk ends (about once per second), so the per-record cost
+of Python (a ``struct`` unpack and pack per record, ~1 us) becomes a handful of numpy calls
+per kind and chunk. The bytes are the same as the per-record encoder's
+(``firmware.companion.logger._record_encoder``): MCAP Message record header (opcode 5,
+record length, channel id, the channel's sequence, log and publish time = the record's
+timestamp) and the flat protobuf message (each field's tag, then its value little-endian).
+Float64 fields are copied bit for bit; integer fields are widened exactly (unsigned
+``H``/``B`` -> ``fixed32``, signed ``h``/``b`` -> ``sfixed32``).
+
+Slots are viewed in place through a structured dtype of ``slot_size`` bytes (the ring's
+slot: a 4-byte sequence word, then the record), so a batch of runs copied from the ring
+(:meth:`firmware.bridge.ring.RingReader.read_batch`) is one array.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from firmware.bridge.records import HEADER_FMT
+from firmware.logs.mcap_format import MSG_HEAD
+from firmware.logs.protobuf import FlatCodec
+from firmware.logs.schemas import _struct_codes
+
+SEQ_WORD = 4
+"""Bytes before a record in its ring slot (the slot's sequence word)."""
+
+# struct code -> numpy dtype of the record field and of the protobuf value it becomes
+_IN = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "Q": "<u8",
+       "q": "<i8", "d": "<f8", "f": "<f4"}
+_OUT = {"I": "<u4", "i": "<i4", "Q": "<u8", "q": "<i8", "d": "<f8", "f": "<f4"}
+_WIDEN_OK = {("B", "I"), ("H", "I"), ("I", "I"), ("b", "i"), ("h", "i"), ("i", "i"),
+             ("Q", "Q"), ("q", "q"), ("d", "d"), ("f", "f")}
+_HEAD = struct.calcsize(HEADER_FMT)  # kind u16, sequence u16, timestamp_ns i64
+_TS_AT = struct.calcsize(HEADER_FMT[:-1])  # the record's timestamp_ns, after kind, sequence
+
+
+class BulkKind:
+    """numpy encoder of one record kind (``fmt``: its fields' struct format, as in
+    ``firmware.bridge.records.SPECS``) on channel ``cid``, for slots of ``slot_size``.
+
+    Consecutive fields of one type whose tags have one length form a run: in the slot they
+    are ``itemsize`` apart, in the message ``tag + itemsize`` apart, so a run is copied for
+    all records at once by one strided 2-D copy (a telemetry record of 48 fields is three
+    runs).
+    """
+
+    __slots__ = ("cid", "size", "slot_size", "_runs", "_template_bytes", "_ts_at", "_fields")
+
+    def __init__(self, fmt: str, codec: FlatCodec, cid: int, slot_size: int) -> None:
+        codes = _struct_codes(fmt)
+        if len(codes) != len(codec.layout):
+            raise ValueError(f"{codec.message.full_name}: {len(codes)} record fields, "
+                             f"{len(codec.layout)} message fields")
+        template = bytearray(MSG_HEAD.pack(5, 22 + codec.size, cid, 0, 0, 0))
+        pos = SEQ_WORD + _HEAD
+        fields: list[tuple[int, str]] = []  # (slot offset, dtype) of each field
+        # (slot offset, message offset, count, slot dtype, message dtype, message stride)
+        runs: list[list[object]] = []
+        for code, (tag, pcode) in zip(codes, codec.layout, strict=True):
+            if (code, pcode) not in _WIDEN_OK:
+                raise ValueError(f"record code {code!r} -> protobuf {pcode!r} is not a copy")
+            src, dst = np.dtype(_IN[code]), np.dtype(_OUT[pcode])
+            fields.append((pos, _IN[code]))
+            template += tag
+            stride = len(tag) + dst.itemsize
+            last = runs[-1] if runs else None
+            if (last is not None and last[3] == src and last[4] == dst and last[5] == stride
+                    and pos == last[0] + last[2] * src.itemsize  # type: ignore[operator]
+                    and len(template) == last[1] + last[2] * stride):  # type: ignore[operator]
+                last[2] += 1  # type: ignore[operator]
+            else:
+                runs.append([pos, len(template), 1, src, dst, stride])
+            pos += src.itemsize
+            template += bytes(dst.itemsize)
+        if pos > slot_size:
+            raise ValueError("record larger than its ring slot")
+        self.cid = cid
+        self.size = len(template)
+        """Bytes of one encoded MCAP Message record."""
+        self.slot_size = slot_size
+        self._runs = [tuple(r) for r in runs]
+        self._template_bytes = bytes(template)
+        self._ts_at = SEQ_WORD + _TS_AT
+        self._fields = fields
+
+    def gather(self, slots: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Slots ``rows`` of ``slots`` (uint8, one row per ring slot): a contiguous copy
+        (a row gather is a ``memcpy`` per slot)."""
+        return slots[rows]
+
+    def column(self, records: np.ndarray, offset: int, dtype: str) -> np.ndarray:
+        """The value at slot offset ``offset`` of each of ``records`` (from :meth:`gather`)."""
+        return np.ndarray((len(records),), dtype, records, offset, (self.slot_size,))
+
+    def timestamps(self, records: np.ndarray) -> np.ndarray:
+        return self.column(records, self._ts_at, "<i8")
+
+    def field(self, records: np.ndarray, index: int) -> np.ndarray:
+        """Field ``index`` (in the record's field order) of ``records``."""
+        return self.column(records, *self._fields[index])
+
+    def encode(self, records: np.ndarray, first_seq: int) -> bytearray:
+        """The MCAP Message records of ``records`` (from :meth:`gather`), numbered from
+        ``first_seq`` (wrapping at 2^32). Timestamps must be >= 0 (MCAP times are
+        unsigned); the caller checks."""
+        n = len(records)
+        size = self.size
+        buf = bytearray(self._template_bytes * n)
+        first_seq &= 0xFFFFFFFF
+        seq = np.ndarray((n,), "<u4", buf, 11, (size,))  # MSG_HEAD: op, length, channel
+        if first_seq + n <= 1 << 32:
+            seq[:] = np.arange(first_seq, first_seq + n, dtype=np.uint32)
+        else:
+            seq[:] = np.arange(first_seq, first_seq + n, dtype=np.uint64) & 0xFFFFFFFF
+        times = np.ndarray((n, 2), "<u8", buf, 15, (size, 8))  # log_time, publish_time
+        times[:] = self.timestamps(records)[:, None]
+        slot = self.slot_size
+        for src_at, dst_at, count, src, dst, stride in self._runs:
+            out = np.ndarray((n, count), dst, buf, dst_at, (size, stride))
+            out[:] = np.ndarray((n, count), src, records, src_at, (slot, src.itemsize))
+        del seq, times, out  # release the buffer
+        return buf
