@@ -303,76 +303,213 @@ class AttitudeMekf:
         )
 
     def predict_covariance(self) -> None:
-        """Covariance prediction over the time integrated since the last call."""
-        T = self.cum_t - self._cov_t
-        if T <= 0.0:
-            return
-        self._cov_t = self.cum_t
-        # rt = T R (body -> NED), row-major
-        w, x, y, z = self.qw, self.qx, self.qy, self.qz
-        xx, yy, zz = x * x, y * y, z * z
-        xy, xz, yz = x * y, x * z, y * z
-        wx, wy, wz = w * x, w * y, w * z
-        t2 = T + T
-        rt0 = T - t2 * (yy + zz)
-        rt1 = t2 * (xy - wz)
-        rt2 = t2 * (xz + wy)
-        rt3 = t2 * (xy + wz)
-        rt4 = T - t2 * (xx + zz)
-        rt5 = t2 * (yz - wx)
-        rt6 = t2 * (xz - wy)
-        rt7 = t2 * (yz + wx)
-        rt8 = T - t2 * (xx + yy)
+        """Covariance prediction over the time integrated since the last one."""
+        self.gravity_cycle(True, False)
+
+    def fuse_gravity(self) -> bool:
+        """Fuse the mean specific force since the last fusion as a gravity direction. True if
+        fused."""
+        return self.gravity_cycle(False, True)
+
+    def gravity_cycle(self, predict: bool, fuse: bool = True) -> bool:
+        """One filter cycle with the covariance in locals (read and written once): the
+        prediction over the time since the last one (``predict``), then the gravity fusion
+        (``fuse``). True if gravity was fused.
+
+        Gravity: two sequential scalar updates, ``z_n.x`` measuring ``dth_y`` (H = e_y), then
+        ``-z_n.y`` measuring ``dth_x`` (H = e_x): ``P H^T`` is a column of P, no products.
+        """
         P = self.P
         (a00, a01, a02, a11, a12, a22, b00, b01, b02, b10, b11, b12, b20, b21, b22,
          c00, c01, c02, c11, c12, c22) = P
-        # D = T R C
-        d0 = rt0 * c00 + rt1 * c01 + rt2 * c02
-        d1 = rt0 * c01 + rt1 * c11 + rt2 * c12
-        d2 = rt0 * c02 + rt1 * c12 + rt2 * c22
-        d3 = rt3 * c00 + rt4 * c01 + rt5 * c02
-        d4 = rt3 * c01 + rt4 * c11 + rt5 * c12
-        d5 = rt3 * c02 + rt4 * c12 + rt5 * c22
-        d6 = rt6 * c00 + rt7 * c01 + rt8 * c02
-        d7 = rt6 * c01 + rt7 * c11 + rt8 * c12
-        d8 = rt6 * c02 + rt7 * c12 + rt8 * c22
-        # B' = B - D, and the mid-interval B_m = B - D / 2
-        P[6] = b00 - d0
-        P[7] = b01 - d1
-        P[8] = b02 - d2
-        P[9] = b10 - d3
-        P[10] = b11 - d4
-        P[11] = b12 - d5
-        P[12] = b20 - d6
-        P[13] = b21 - d7
-        P[14] = b22 - d8
-        m00 = b00 - 0.5 * d0
-        m01 = b01 - 0.5 * d1
-        m02 = b02 - 0.5 * d2
-        m10 = b10 - 0.5 * d3
-        m11 = b11 - 0.5 * d4
-        m12 = b12 - 0.5 * d5
-        m20 = b20 - 0.5 * d6
-        m21 = b21 - 0.5 * d7
-        m22 = b22 - 0.5 * d8
-        # A' = A - (Y + Y^T) + sg^2 T I with Y = B_m (T R)^T
-        y01 = m00 * rt3 + m01 * rt4 + m02 * rt5
-        y02 = m00 * rt6 + m01 * rt7 + m02 * rt8
-        y10 = m10 * rt0 + m11 * rt1 + m12 * rt2
-        y12 = m10 * rt6 + m11 * rt7 + m12 * rt8
-        y20 = m20 * rt0 + m21 * rt1 + m22 * rt2
-        y21 = m20 * rt3 + m21 * rt4 + m22 * rt5
-        q = self.sg2 * T
-        P[0] = a00 - 2.0 * (m00 * rt0 + m01 * rt1 + m02 * rt2) + q
-        P[1] = a01 - (y01 + y10)
-        P[2] = a02 - (y02 + y20)
-        P[3] = a11 - 2.0 * (m10 * rt3 + m11 * rt4 + m12 * rt5) + q
-        P[4] = a12 - (y12 + y21)
-        P[5] = a22 - 2.0 * (m20 * rt6 + m21 * rt7 + m22 * rt8) + q
-        qb = self.sb2 * T
-        P[15] = c00 + qb
-        P[18] = c11 + qb
-        P[20] = c22 + qb
+        changed = False
+        if predict:
+            T = self.cum_t - self._cov_t
+            if T > 0.0:
+                self._cov_t = self.cum_t
+                changed = True
+                # rt = T R (body -> NED), row-major
+                w, x, y, z = self.qw, self.qx, self.qy, self.qz
+                xx, yy, zz = x * x, y * y, z * z
+                xy, xz, yz = x * y, x * z, y * z
+                wx, wy, wz = w * x, w * y, w * z
+                t2 = T + T
+                rt0 = T - t2 * (yy + zz)
+                rt1 = t2 * (xy - wz)
+                rt2 = t2 * (xz + wy)
+                rt3 = t2 * (xy + wz)
+                rt4 = T - t2 * (xx + zz)
+                rt5 = t2 * (yz - wx)
+                rt6 = t2 * (xz - wy)
+                rt7 = t2 * (yz + wx)
+                rt8 = T - t2 * (xx + yy)
+                # D = T R C
+                d0 = rt0 * c00 + rt1 * c01 + rt2 * c02
+                d1 = rt0 * c01 + rt1 * c11 + rt2 * c12
+                d2 = rt0 * c02 + rt1 * c12 + rt2 * c22
+                d3 = rt3 * c00 + rt4 * c01 + rt5 * c02
+                d4 = rt3 * c01 + rt4 * c11 + rt5 * c12
+                d5 = rt3 * c02 + rt4 * c12 + rt5 * c22
+                d6 = rt6 * c00 + rt7 * c01 + rt8 * c02
+                d7 = rt6 * c01 + rt7 * c11 + rt8 * c12
+                d8 = rt6 * c02 + rt7 * c12 + rt8 * c22
+                # the mid-interval B_m = B - D / 2, then B' = B - D
+                m00 = b00 - 0.5 * d0
+                m01 = b01 - 0.5 * d1
+                m02 = b02 - 0.5 * d2
+                m10 = b10 - 0.5 * d3
+                m11 = b11 - 0.5 * d4
+                m12 = b12 - 0.5 * d5
+                m20 = b20 - 0.5 * d6
+                m21 = b21 - 0.5 * d7
+                m22 = b22 - 0.5 * d8
+                b00 -= d0
+                b01 -= d1
+                b02 -= d2
+                b10 -= d3
+                b11 -= d4
+                b12 -= d5
+                b20 -= d6
+                b21 -= d7
+                b22 -= d8
+                # A' = A - (Y + Y^T) + sg^2 T I with Y = B_m (T R)^T
+                y01 = m00 * rt3 + m01 * rt4 + m02 * rt5
+                y02 = m00 * rt6 + m01 * rt7 + m02 * rt8
+                y10 = m10 * rt0 + m11 * rt1 + m12 * rt2
+                y12 = m10 * rt6 + m11 * rt7 + m12 * rt8
+                y20 = m20 * rt0 + m21 * rt1 + m22 * rt2
+                y21 = m20 * rt3 + m21 * rt4 + m22 * rt5
+                q = self.sg2 * T
+                a00 += q - 2.0 * (m00 * rt0 + m01 * rt1 + m02 * rt2)
+                a01 -= y01 + y10
+                a02 -= y02 + y20
+                a11 += q - 2.0 * (m10 * rt3 + m11 * rt4 + m12 * rt5)
+                a12 -= y12 + y21
+                a22 += q - 2.0 * (m20 * rt6 + m21 * rt7 + m22 * rt8)
+                qb = self.sb2 * T
+                c00 += qb
+                c11 += qb
+                c22 += qb
+        fused = False
+        corrected = False
+        if fuse:
+            T = self.cum_t - self._last_t
+            if T > 0.0:
+                inv = 1.0 / T
+                cvn, cve, cvd = self.cum_vn, self.cum_ve, self.cum_vd
+                fn = (cvn - self._last_vn) * inv
+                fe = (cve - self._last_ve) * inv
+                fd = (cvd - self._last_vd) * inv - G
+                self._last_vn = cvn
+                self._last_ve = cve
+                self._last_vd = cvd
+                self._last_t = self.cum_t
+                norm = _sqrt(fn * fn + fe * fe + fd * fd)
+                dev = norm - G
+                if dev < 0.0:
+                    dev = -dev
+                if dev > self.acc_gate or norm < 1e-3:
+                    self.gravity_skipped += 1
+                    self.gravity_ratio = 0.0
+                else:
+                    fused = True
+                    s = self.acc_noise
+                    r = (s * s + self.acc_adapt * dev * dev) * _INV_G2
+                    inv = 1.0 / norm
+                    # z_n = R f / |f|: x component measures dth_y, -y measures dth_x. The
+                    # direction error near 180 deg (upside-down estimate) is not a small
+                    # angle: clamp the innovation to the linear range instead of fusing a
+                    # wrong sign.
+                    zx, zy = fn * inv, fe * inv
+                    if fd > 0.0:  # estimate more than 90 deg off in tilt
+                        zx = 1.0 if zx >= 0.0 else -1.0
+                        zy = 1.0 if zy >= 0.0 else -1.0
+                    # Gate far out (the adaptive noise already absorbs manoeuvres): 10 SD,
+                    # gate^2 = 100.
+                    # 1) H = e_y, innovation zx: P H^T = (A[:, 1]; B[1, :])
+                    S = a11 + r
+                    r1 = zx * zx / (100.0 * S)
+                    if r1 <= 1.0:
+                        u0, u1, u2, v0, v1, v2 = a01, a11, a12, b10, b11, b12
+                        k = 1.0 / S
+                        s0, s1, s2 = u0 * k, u1 * k, u2 * k
+                        a00 -= s0 * u0
+                        a01 -= s0 * u1
+                        a02 -= s0 * u2
+                        a11 -= s1 * u1
+                        a12 -= s1 * u2
+                        a22 -= s2 * u2
+                        b00 -= s0 * v0
+                        b01 -= s0 * v1
+                        b02 -= s0 * v2
+                        b10 -= s1 * v0
+                        b11 -= s1 * v1
+                        b12 -= s1 * v2
+                        b20 -= s2 * v0
+                        b21 -= s2 * v1
+                        b22 -= s2 * v2
+                        s0, s1, s2 = v0 * k, v1 * k, v2 * k
+                        c00 -= s0 * v0
+                        c01 -= s0 * v1
+                        c02 -= s0 * v2
+                        c11 -= s1 * v1
+                        c12 -= s1 * v2
+                        c22 -= s2 * v2
+                        g = zx * k
+                        dx, dy, dz = g * u0, g * u1, g * u2
+                        ex, ey, ez = g * v0, g * v1, g * v2
+                    else:
+                        dx = dy = dz = ex = ey = ez = 0.0
+                    # 2) Sequential processing: the first update rotated the estimate by d
+                    # (NED), so the measured direction seen from the new estimate is
+                    # z + d x z. H = e_x, innovation -zy.
+                    zy = zy + dz * zx - dx * (fd * inv)
+                    S = a00 + r
+                    r2 = zy * zy / (100.0 * S)
+                    if r2 <= 1.0:
+                        u0, u1, u2, v0, v1, v2 = a00, a01, a02, b00, b01, b02
+                        k = 1.0 / S
+                        s0, s1, s2 = u0 * k, u1 * k, u2 * k
+                        a00 -= s0 * u0
+                        a01 -= s0 * u1
+                        a02 -= s0 * u2
+                        a11 -= s1 * u1
+                        a12 -= s1 * u2
+                        a22 -= s2 * u2
+                        b00 -= s0 * v0
+                        b01 -= s0 * v1
+                        b02 -= s0 * v2
+                        b10 -= s1 * v0
+                        b11 -= s1 * v1
+                        b12 -= s1 * v2
+                        b20 -= s2 * v0
+                        b21 -= s2 * v1
+                        b22 -= s2 * v2
+                        s0, s1, s2 = v0 * k, v1 * k, v2 * k
+                        c00 -= s0 * v0
+                        c01 -= s0 * v1
+                        c02 -= s0 * v2
+                        c11 -= s1 * v1
+                        c12 -= s1 * v2
+                        c22 -= s2 * v2
+                        g = -zy * k
+                        dx += g * u0
+                        dy += g * u1
+                        dz += g * u2
+                        ex += g * v0
+                        ey += g * v1
+                        ez += g * v2
+                    self.gravity_ratio = r1 if r1 > r2 else r2
+                    self.gravity_fused += 1
+                    corrected = r1 <= 1.0 or r2 <= 1.0
+        if changed or corrected:
+            P[0], P[1], P[2], P[3], P[4], P[5] = a00, a01, a02, a11, a12, a22
+            P[6], P[7], P[8], P[9], P[10], P[11] = b00, b01, b02, b10, b11, b12
+            P[12], P[13], P[14] = b20, b21, b22
+            P[15], P[16], P[17], P[18], P[19], P[20] = c00, c01, c02, c11, c12, c22
+        if corrected:
+            self._correct(dx, dy, dz, ex, ey, ez)
+        return fused
 
     def _correct(self, dx: float, dy: float, dz: float, dbx: float, dby: float,
                  dbz: float) -> None:
@@ -388,128 +525,6 @@ class AttitudeMekf:
         self.bx += dbx
         self.by += dby
         self.bz += dbz
-
-    def fuse_gravity(self) -> bool:
-        """Fuse the mean specific force of the cycle as a gravity direction. True if fused.
-
-        Two sequential scalar updates, ``z_n.x`` measuring ``dth_y`` (H = e_y), then
-        ``-z_n.y`` measuring ``dth_x`` (H = e_x): ``P H^T`` is a column of P, no products.
-        """
-        T = self.cum_t - self._last_t
-        if T <= 0.0:
-            return False
-        inv = 1.0 / T
-        cvn, cve, cvd = self.cum_vn, self.cum_ve, self.cum_vd
-        fn = (cvn - self._last_vn) * inv
-        fe = (cve - self._last_ve) * inv
-        fd = (cvd - self._last_vd) * inv - G
-        self._last_vn = cvn
-        self._last_ve = cve
-        self._last_vd = cvd
-        self._last_t = self.cum_t
-        norm = _sqrt(fn * fn + fe * fe + fd * fd)
-        dev = norm - G
-        if dev < 0.0:
-            dev = -dev
-        if dev > self.acc_gate or norm < 1e-3:
-            self.gravity_skipped += 1
-            self.gravity_ratio = 0.0
-            return False
-        s = self.acc_noise
-        r = (s * s + self.acc_adapt * dev * dev) * _INV_G2
-        inv = 1.0 / norm
-        # z_n = R f / |f| ~ (-dth... ): x component measures dth_y, -y measures dth_x.
-        # The direction error near 180 deg (upside-down estimate) is not a small angle:
-        # clamp the innovation to the linear range instead of fusing a wrong sign.
-        zx, zy = fn * inv, fe * inv
-        if fd > 0.0:  # estimate more than 90 deg off in tilt
-            zx = 1.0 if zx >= 0.0 else -1.0
-            zy = 1.0 if zy >= 0.0 else -1.0
-        P = self.P
-        (a00, a01, a02, a11, a12, a22, b00, b01, b02, b10, b11, b12, b20, b21, b22,
-         c00, c01, c02, c11, c12, c22) = P
-        # Gate far out (the adaptive noise already absorbs manoeuvres): 10 SD, gate^2 = 100.
-        # 1) H = e_y, innovation zx: P H^T = (A[:, 1]; B[1, :])
-        S = a11 + r
-        r1 = zx * zx / (100.0 * S)
-        if r1 <= 1.0:
-            u0, u1, u2, v0, v1, v2 = a01, a11, a12, b10, b11, b12
-            k = 1.0 / S
-            s0, s1, s2 = u0 * k, u1 * k, u2 * k
-            a00 -= s0 * u0
-            a01 -= s0 * u1
-            a02 -= s0 * u2
-            a11 -= s1 * u1
-            a12 -= s1 * u2
-            a22 -= s2 * u2
-            b00 -= s0 * v0
-            b01 -= s0 * v1
-            b02 -= s0 * v2
-            b10 -= s1 * v0
-            b11 -= s1 * v1
-            b12 -= s1 * v2
-            b20 -= s2 * v0
-            b21 -= s2 * v1
-            b22 -= s2 * v2
-            s0, s1, s2 = v0 * k, v1 * k, v2 * k
-            c00 -= s0 * v0
-            c01 -= s0 * v1
-            c02 -= s0 * v2
-            c11 -= s1 * v1
-            c12 -= s1 * v2
-            c22 -= s2 * v2
-            g = zx * k
-            dx, dy, dz = g * u0, g * u1, g * u2
-            ex, ey, ez = g * v0, g * v1, g * v2
-        else:
-            dx = dy = dz = ex = ey = ez = 0.0
-        # 2) Sequential processing: the first update rotated the estimate by d (NED), so the
-        # measured direction seen from the new estimate is z + d x z. H = e_x, innov -zy.
-        zy = zy + dz * zx - dx * (fd * inv)
-        S = a00 + r
-        r2 = zy * zy / (100.0 * S)
-        if r2 <= 1.0:
-            u0, u1, u2, v0, v1, v2 = a00, a01, a02, b00, b01, b02
-            k = 1.0 / S
-            s0, s1, s2 = u0 * k, u1 * k, u2 * k
-            a00 -= s0 * u0
-            a01 -= s0 * u1
-            a02 -= s0 * u2
-            a11 -= s1 * u1
-            a12 -= s1 * u2
-            a22 -= s2 * u2
-            b00 -= s0 * v0
-            b01 -= s0 * v1
-            b02 -= s0 * v2
-            b10 -= s1 * v0
-            b11 -= s1 * v1
-            b12 -= s1 * v2
-            b20 -= s2 * v0
-            b21 -= s2 * v1
-            b22 -= s2 * v2
-            s0, s1, s2 = v0 * k, v1 * k, v2 * k
-            c00 -= s0 * v0
-            c01 -= s0 * v1
-            c02 -= s0 * v2
-            c11 -= s1 * v1
-            c12 -= s1 * v2
-            c22 -= s2 * v2
-            g = -zy * k
-            dx += g * u0
-            dy += g * u1
-            dz += g * u2
-            ex += g * v0
-            ey += g * v1
-            ez += g * v2
-        self.gravity_ratio = r1 if r1 > r2 else r2
-        self.gravity_fused += 1
-        if r1 <= 1.0 or r2 <= 1.0:
-            P[0], P[1], P[2], P[3], P[4], P[5] = a00, a01, a02, a11, a12, a22
-            P[6], P[7], P[8], P[9], P[10], P[11] = b00, b01, b02, b10, b11, b12
-            P[12], P[13], P[14] = b20, b21, b22
-            P[15], P[16], P[17], P[18], P[19], P[20] = c00, c01, c02, c11, c12, c22
-            self._correct(dx, dy, dz, ex, ey, ez)
-        return True
 
     def field_to_ned(self, mx: float, my: float, mz: float) -> tuple[float, float, float]:
         """A body field sample (gauss, FRD) rotated into NED with the current attitude."""

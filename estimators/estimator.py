@@ -272,9 +272,9 @@ class Estimator:
         c = self._cov_count + 1
         if c >= self.cov_div:
             c = 0
-            att.predict_covariance()  # over the time since the last prediction
         self._cov_count = c
-        att.fuse_gravity()
+        # covariance prediction (over the time since the last one) every cov_div-th cycle
+        att.gravity_cycle(c == 0)
         if not self.armed:
             self._stillness()
 

@@ -200,20 +200,27 @@ def test_parameter_change_applies_without_reset():
 
 
 def test_no_net_allocation_per_tick():
+    """Nothing accumulates tick after tick. Measured over a second traced window after a first
+    one that refills the state buffer three times (64 nav cycles = 640 IMU ticks each): the
+    first window's growth is the bounded state (filters, buffer) now held in traced floats,
+    which depends on CPython's float free list, not an accumulation."""
     import tracemalloc
 
     est = _est()
-    samples = list(still_stream(0.1, 0.0, 0.3, 8.0))
+    samples = list(still_stream(0.1, 0.0, 0.3, 12.0))
     st = EstimatorState()
     calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro}
-    half = len(samples) // 2
-    for kind, s in samples[:half]:
+    third = len(samples) // 3
+    for kind, s in samples[:third]:
         calls[kind](s)
         est.output(st)
     est.set_armed(True)
     tracemalloc.start()
+    for kind, s in samples[third:2 * third]:
+        calls[kind](s)
+        est.output(st)
     before = tracemalloc.get_traced_memory()[0]
-    for kind, s in samples[half:]:
+    for kind, s in samples[2 * third:]:
         calls[kind](s)
         est.output(st)
     after = tracemalloc.get_traced_memory()[0]
