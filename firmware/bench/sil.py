@@ -61,6 +61,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "passed": summary["passed"],
                 "log": not args.no_log,
                 "log_mb_per_min": round(log_bytes / 1e6 / (simulated / 60.0), 2),
+                # CPU time of the companion pump run inline (ring reads, logger: encoding,
+                # compression, writes, fsync), per loop tick; 0 without services
+                "companion_us_per_tick": round(
+                    (flight.pump.cpu_ns if flight.pump is not None else 0) / 1e3
+                    / max(1, flight.loop.tick_count), 2),
             }
     assert best is not None
     return best

@@ -59,6 +59,11 @@ SECRET_PATTERN = re.compile(r"KEY|SECRET|PASS|TOKEN|SIGN", re.IGNORECASE)
 CHUNK_LIMIT_BYTES = 1 << 20
 """A chunk is also ended when it reaches this size (uncompressed), whatever the interval."""
 
+ZSTD_LEVEL = 1
+"""zstd level of the chunks. On the SIL hover log (1 s chunks, measured here): level 1
+compresses 2.20:1 for 1.4 us of CPU per 500 Hz tick, level 3 2.30:1 for 1.8 us (2.1 vs 3.6
+us inside a whole lockstep SIL run, whose loop keeps the caches busy), level -1 2.13:1."""
+
 BULK_MIN_RECORDS = 32
 """A kind with fewer records than this in one drain is encoded record by record (numpy's
 fixed cost per call is more than a struct per record for a few)."""
@@ -209,7 +214,7 @@ class McapLogger:
         seq = next_sequence(self.log_dir, self._boot_ns)
         path = self.log_dir / log_file_name(self._boot_ns, seq)
         self.status.path = str(path)
-        w = McapWriter(str(path), compression=self._compression)
+        w = McapWriter(str(path), compression=self._compression, level=ZSTD_LEVEL)
         self._writer = w
         self._register(w)
         w.add_metadata("mcr.flight", {
@@ -373,26 +378,27 @@ class McapLogger:
             done.append((enc, sel))
             if k == _TELEMETRY:
                 self._telemetry_actions(enc, recs, enc.timestamps(recs), sel, actions)
-        blob = b"".join(blobs)
-        in_order = lens[order]
-        start = np.empty(n, np.int64)
-        start[order] = np.cumsum(in_order) - in_order  # where in `blob`: kinds one by one
-        # each record's message (empty for the others), in ring order; bytes, not
-        # memoryviews: those are objects the garbage collector tracks, and a thousand
-        # of them at once start collections of the whole (SIL) heap
-        parts = [blob[x:y] for x, y in zip(start.tolist(), (start + lens).tolist(),
-                                           strict=True)]
+        # the bulk-encoded messages in ring order, gaps closed: each kind's rows are put
+        # at their places through an overlapping byte-stride view (one row per byte offset)
+        at = np.cumsum(lens) - lens  # where each record's message starts in `merged`
+        total = int(at[-1] + lens[-1])
+        merged = np.empty(total, np.uint8)
+        for (enc, sel), blob in zip(done, blobs, strict=True):
+            rows = np.lib.stride_tricks.as_strided(
+                merged, (total - enc.size + 1, enc.size), (1, 1), writeable=True)
+            rows[at[sel]] = np.frombuffer(blob, np.uint8).reshape(len(sel), enc.size)
+        merged_view = memoryview(merged)
         stops = sorted(set(np.flatnonzero(lens == 0).tolist()).union(actions))
+        cuts = (at[stops] + lens[stops]).tolist() if stops else []
         chunk = self._chunk
         base_len = len(chunk)
         extra: dict[int, int] = {}  # record -> bytes of the messages derived from it
-        a = 0
-        for i in stops:
-            if i > a:
-                chunk += b"".join(parts[a:i])
-            if parts[i]:
-                chunk += parts[i]
-                before = len(chunk)
+        done_to = 0
+        for i, cut in zip(stops, cuts, strict=True):
+            chunk += merged_view[done_to:cut]  # up to this record (with its own message)
+            done_to = cut
+            before = len(chunk)
+            if i in actions:
                 for what, arg in actions[i]:
                     if what == "mode":
                         self._mode_change(self._tel_t[arg], self._tel_mode[arg])
@@ -400,14 +406,12 @@ class McapLogger:
                         self._last_pose = self._tel_t[arg]
                         self._pose(self._tel_t[arg], *self._tel_pose[arg])
             else:  # encoded one by one (a rare kind), with what derives from it
-                before = len(chunk)
                 k = int(karr[i])
                 fields = SPECS[k].struct.unpack_from(data, i * slot + SEQ_WORD)  # type: ignore[index]
                 self._record(k, fields[2], fields[3:])
             extra[i] = len(chunk) - before
-            a = i + 1
-        if a < n:
-            chunk += b"".join(parts[a:])
+        chunk += merged_view[done_to:]
+        del merged_view
         self._tel_t = self._tel_mode = self._tel_pose = {}
         if not done:
             return

@@ -15,6 +15,7 @@ from __future__ import annotations
 import struct
 import sys
 from collections.abc import Sequence
+from time import process_time_ns
 
 from firmware.bridge.records import SPECS, Kind
 from firmware.bridge.ring import RingReader, RingWriter
@@ -65,9 +66,12 @@ class Pump:
         self.records = 0
         self.rejected = 0  # slots whose kind is unknown (torn header, version skew)
         self.service_errors = 0
+        self.cpu_ns = 0
+        """CPU time (ns, this process) spent in :meth:`poll` and :meth:`close`: reading the
+        rings and running the services (in lockstep SIL: what the companion costs)."""
         self._started = False
         self._dead: list[Service] = []
-        self._route_key: list[int] = []
+        self._route_key: list[Service] = []
         self._route: tuple[list[BatchService], dict[int, list[Service]]] = ([], {})
 
     def start(self) -> None:
@@ -135,8 +139,7 @@ class Pump:
     def _routes(self) -> tuple[list[BatchService], dict[int, list[Service]]]:
         """(services taking whole runs, kind id -> services taking single records), cached
         while :attr:`services` holds the same objects."""
-        key = [id(s) for s in self.services]
-        if key != self._route_key:
+        if self.services != self._route_key:  # list ==: identity first, element by element
             batch: list[BatchService] = []
             per_kind: dict[int, list[Service]] = {}
             for s in self.services:
@@ -148,15 +151,17 @@ class Pump:
                     if wanted is None or k in wanted:
                         per_kind.setdefault(k, []).append(s)
             self._route = (batch, per_kind)
-            self._route_key = key
+            self._route_key = list(self.services)
         return self._route
 
     def poll(self, now_ns: int) -> int:
         """Drain the rings, then give every service its periodic turn; records handed on."""
+        c0 = process_time_ns()
         if not self._started:
             self.start()
         n = self.pump()
         self.poll_services(now_ns)
+        self.cpu_ns += process_time_ns() - c0
         return n
 
     def poll_services(self, now_ns: int) -> None:
@@ -164,9 +169,11 @@ class Pump:
             self._call(s, "poll", now_ns)
 
     def close(self) -> None:
+        c0 = process_time_ns()
         for s in list(self.services):
             self._call(s, "close")
         self.services.clear()
+        self.cpu_ns += process_time_ns() - c0
 
     @property
     def dropped(self) -> int:
