@@ -48,7 +48,9 @@ Measurements (each a scalar sequential update, unit-vector H)
 The gyro is integrated every IMU sample (first-order quaternion step with renormalisation,
 exact to second order in the angle); the covariance prediction and the fusions run once per
 filter cycle (every EKF_DIV IMU samples, i.e. 100 Hz at 500 Hz, as PX4 EKF2 down-samples its
-IMU), and the facade spreads them over different IMU ticks to bound the per-tick cost.
+IMU), and the facade spreads them over different IMU ticks to bound the per-tick cost. The
+facade predicts the covariance every EKF_COV_DIV-th cycle only (over the time since the last
+prediction; the fusion in between sees a covariance short of 10 ms of process noise, ~0.03 %).
 
 Implementation (CPython cost, ``mcr bench estimators``): plain floats in locals, no numpy and
 no loops. The covariance is one flat list of its 21 distinct entries (``P``, layout below),
@@ -74,6 +76,7 @@ import math
 
 from hal.frames import G
 
+_PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _sqrt = math.sqrt
 _atan2 = math.atan2
@@ -548,7 +551,7 @@ class AttitudeMekf:
         if h2 < 1e-8:
             self.heading_rejected += 1
             return False
-        innov = _wrap(self.decl - _atan2(me, mn))
+        innov = (self.decl - _atan2(me, mn) + _PI) % _TWO_PI - _PI  # wrapped to [-pi, pi)
         if not self.heading_aligned:
             # First field after a start without one: rotate about NED z, no update.
             self._yaw_reset(innov)

@@ -51,6 +51,7 @@ _asin = math.asin
 # constants; the per-cycle rejection marks accumulate until then.
 _HEALTH_SAMPLES = 20
 _MAG_SAT = 48.0  # gauss, AK8963 full scale is 49.12 G
+_MAG_SAT2 = _MAG_SAT * _MAG_SAT
 _P_MIN, _P_MAX = 30000.0, 120000.0  # Pa, MS5611 range is 10-120 kPa; 30 kPa ~ 9 km
 
 
@@ -131,6 +132,9 @@ class Estimator:
         self.mag_div = max(1, int(p("EKF_MAG_DIV")))
         self.nav_div = max(1, int(p("EKF_NAV_DIV")))
         self.mag_ftol = p("EKF_MAG_FTOL")
+        # accepted band of the squared field strength (EKF_MAG_FIELD > 0)
+        self._mag_lo2 = ((1.0 - self.mag_ftol) * self.mag_field) ** 2
+        self._mag_hi2 = ((1.0 + self.mag_ftol) * self.mag_field) ** 2
         self.init_time = p("EKF_INIT_TIME")
         self.mag_wait = p("EKF_MAG_WAIT")
         self.bias_init_std = p("EKF_GYR_BINIT")
@@ -341,7 +345,7 @@ class Estimator:
         iron ``offset`` (CAL_MAG_OFF_*), motor-current disturbance ``k I`` (CAL_MAG_MOT_*, I from
         :meth:`update_battery`), soft iron ``W`` (CAL_MAG_SI_*)."""
         x, y, z = s.x_gauss, s.y_gauss, s.z_gauss
-        if not (abs(x) < _MAG_SAT and abs(y) < _MAG_SAT and abs(z) < _MAG_SAT):
+        if not (x * x < _MAG_SAT2 and y * y < _MAG_SAT2 and z * z < _MAG_SAT2):
             self.rejects.mag += 1
             return False
         ox, oy, oz = self.mag_off
@@ -466,8 +470,7 @@ class Estimator:
         f = self.mag_field
         if f > 0.0:
             n2 = mn * mn + me * me + md * md
-            lo, hi = (1.0 - self.mag_ftol) * f, (1.0 + self.mag_ftol) * f
-            if not lo * lo < n2 < hi * hi:
+            if not self._mag_lo2 < n2 < self._mag_hi2:
                 self._mag_bad_cycle = True
                 a.heading_rejected += 1
                 return
