@@ -130,6 +130,8 @@ class Flight:
                                  functools.partial(self.loop.command, cmd, p1, p2, p3, p4)))
         self._script.sort(key=lambda e: e[0])
         self.ground = GroundStats() if scenario.kind == "ground" else None
+        # the pass tolerances (angle rad, rate rad/s) the evaluation checks every tick
+        self._tol_rad = (scenario.angle_tol_deg * DEG, scenario.rate_tol_deg_s * DEG)
 
     def _hover_script(self) -> list[tuple[int, Callable[[], object]]]:
         """Commands before release: arm 1 s before release (the estimator has its attitude
@@ -168,10 +170,10 @@ class Flight:
         if self.ground is not None:
             self._evaluate_ground()
             return
-        m, sc = self.backend.model, self.scenario
+        m = self.backend.model
         t = (self.backend.t_ns - self.release_ns) * 1e-9  # self.t_s
         roll, pitch, yaw = euler_from_quat(m.qw, m.qx, m.qy, m.qz)
-        tol_a, tol_r = sc.angle_tol_deg * DEG, sc.rate_tol_deg_s * DEG
+        tol_a, tol_r = self._tol_rad
         ax_r, ax_p, ax_y = self.axes
         # per axis: outside the tolerance (angle or rate) now, largest and last |angle|
         a = abs(roll)
@@ -197,7 +199,7 @@ class Flight:
         ax_y.final_abs_deg = ad
         err = abs(m.pd - self.set_down_m)
         self.alt_err_final = err
-        if t >= sc.settle_by_s:
+        if t >= self.scenario.settle_by_s:
             self.alt_checked = True
             if err > self.alt_err_max:
                 self.alt_err_max = err
