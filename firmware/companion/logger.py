@@ -59,10 +59,12 @@ SECRET_PATTERN = re.compile(r"KEY|SECRET|PASS|TOKEN|SIGN", re.IGNORECASE)
 CHUNK_LIMIT_BYTES = 1 << 20
 """A chunk is also ended when it reaches this size (uncompressed), whatever the interval."""
 
-ZSTD_LEVEL = 1
-"""zstd level of the chunks. On the SIL hover log (1 s chunks, measured here): level 1
-compresses 2.20:1 for 1.4 us of CPU per 500 Hz tick, level 3 2.30:1 for 1.8 us (2.1 vs 3.6
-us inside a whole lockstep SIL run, whose loop keeps the caches busy), level -1 2.13:1."""
+ZSTD_LEVEL = -1
+"""zstd level of the chunks (a negative level: zstd's fast mode). Measured here on the SIL
+hover log, 1 s chunks: level -1 compresses 2.13:1 for 1.0 us of CPU per 500 Hz tick, level 1
+2.20:1 for 1.4 us, level 3 2.30:1 for 1.8 us; inside a whole lockstep SIL run, whose loop
+keeps the caches busy, 1.6, 2.1 and 3.6 us per tick. The flight log is written at full rate
+on the board's one core, so the cheapest level that still halves the data is used."""
 
 BULK_MIN_RECORDS = 32
 """A kind with fewer records than this in one drain is encoded record by record (numpy's
