@@ -106,6 +106,8 @@ class FlightLoop:
         self.rate_hz = int(params["LOOP_RATE_HZ"])
         self.dt = 1.0 / self.rate_hz
         self.estimator = make_estimator(params, vehicle, self.dt)
+        # optional estimator input (not every estimator takes battery samples)
+        self._update_battery = getattr(self.estimator, "update_battery", None)
         self.controller = _load(ctrl_ref)(vehicle, params)
         self.allocator = _load(alloc_ref)(vehicle, params)
         self.modes = ModeMachine()
@@ -327,7 +329,7 @@ class FlightLoop:
         if dev is not None:
             bat = dev.read()
             if bat is not None:
-                ub = getattr(est, "update_battery", None)
+                ub = self._update_battery
                 if ub is not None:
                     ub(bat)
                 if out is not None:
