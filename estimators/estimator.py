@@ -397,7 +397,7 @@ class Estimator:
     def update_position(self, s: PositionSample) -> bool:
         """Queue a position fix (NED m) valid at ``timestamp_ns``."""
         n, e, d, std = s.north_m, s.east_m, s.down_m, s.std_m
-        if not (abs(n) < 1e6 and abs(e) < 1e6 and abs(d) < 1e5 and 0.0 <= std < 1e4):
+        if not (n * n < 1e12 and e * e < 1e12 and d * d < 1e10 and 0.0 <= std < 1e4):
             self.rejects.position += 1
             return False
         if s.received_ns < s.timestamp_ns:
