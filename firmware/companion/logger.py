@@ -197,7 +197,7 @@ class McapLogger:
         self._fast: dict[int, _RecordEncoder] = {}  # kind id -> precompiled encoder
         self._bulk: dict[int, BulkKind] = {}  # kind id -> numpy encoder, for _bulk_slot
         self._bulk_slot = 0
-        self._raw: list[tuple[bytes, Sequence[int], Sequence[int]]] = []  # runs to encode
+        self._raw = bytearray()  # whole ring runs kept for bulk encoding, _raw_bytes used
         self._raw_bytes = 0
         self._tel_t: dict[int, int] = {}
         self._tel_mode: dict[int, int] = {}
@@ -246,7 +246,7 @@ class McapLogger:
         params.subscribe(self._on_param_change)
 
     def on_record(self, kind: Kind, timestamp_ns: int, values: tuple[object, ...]) -> None:
-        if self._raw:
+        if self._raw_bytes:
             self._drain()  # records come out in the order they went in
         self._record(kind, timestamp_ns, values)
 
@@ -272,17 +272,25 @@ class McapLogger:
             self._drain()
             self._bulk = self._bulk_encoders(slot_size)
             self._bulk_slot = slot_size
-        if not self._bulk or len(data) % slot_size:
+        size = len(data)
+        if not (self._bulk and isinstance(offsets, range) and offsets.start == SEQ_WORD
+                and offsets.step == slot_size and len(offsets) * slot_size == size
+                and slot_size % 8 == 0 and size <= RAW_LIMIT_BYTES):
+            self._drain()  # records lost inside the run (or odd slots): one by one, in order
             self._encode_batch(data, offsets, kinds)
             return
-        self._raw.append((data, offsets, kinds))
-        self._raw_bytes += len(data)
-        self._now = _TS.unpack_from(data, offsets[-1] + 4)[0]
-        if self._raw_bytes >= RAW_LIMIT_BYTES:
+        if self._raw_bytes + size > len(self._raw):
             self._drain()
+            if len(self._raw) < RAW_LIMIT_BYTES:
+                self._raw = bytearray(RAW_LIMIT_BYTES)
+        # copied while the data is still in the cache (a join of the runs at the drain
+        # would read them back from memory)
+        self._raw[self._raw_bytes:self._raw_bytes + size] = data
+        self._raw_bytes += size
+        self._now = _TS.unpack_from(data, offsets[-1] + 4)[0]
 
-    def _encode_batch(self, data: bytes, offsets: Sequence[int], kinds: Sequence[int]
-                      ) -> None:
+    def _encode_batch(self, data: bytes | memoryview, offsets: Sequence[int],
+                      kinds: Sequence[int]) -> None:
         """Records of a run into the chunk now, one precompiled struct per record."""
         fast = self._fast
         chunk = self._chunk
@@ -332,32 +340,31 @@ class McapLogger:
 
     def _drain(self) -> None:
         """Encode the kept runs into the chunk, in ring order (see :meth:`on_batch`)."""
-        raw = self._raw
-        if not raw:
+        used = self._raw_bytes
+        if not used:
             return
-        self._raw = []
         self._raw_bytes = 0
         now = self._now
+        data = memoryview(self._raw)[:used]
         try:
-            self._drain_bulk(raw)
+            self._drain_bulk(data)
         finally:
             self._now = now
+            try:
+                data.release()
+            except BufferError:  # arrays of a failed drain still alive in its traceback
+                pass
 
-    def _drain_bulk(self, raw: list[tuple[bytes, Sequence[int], Sequence[int]]]) -> None:
+    def _drain_bulk(self, data: memoryview) -> None:
+        """``data``: whole runs of ring slots of :attr:`_bulk_slot` bytes, every slot a
+        record (what :meth:`on_batch` keeps)."""
         slot = self._bulk_slot
-        if not all(isinstance(o, range) and o.start == SEQ_WORD and o.step == slot
-                   and len(o) * slot == len(d) for d, o, _ in raw) or slot % 8:
-            for d, o, k in raw:  # records lost inside a run: not whole runs of slots
-                self._encode_batch(d, o, k)
-            return
-        data = raw[0][0] if len(raw) == 1 else b"".join([r[0] for r in raw])
         n = len(data) // slot
         slots = np.frombuffer(data, np.uint8).reshape(n, slot)
         karr = np.frombuffer(data, "<u2")[SEQ_WORD // 2::slot // 2]
         ts_all = np.frombuffer(data, "<i8", n * slot // 8 - 1, SEQ_WORD + 4)[::slot // 8]
         if ts_all.min() < 0:  # not an MCAP time: per record, counted as unloggable
-            for d, o, k in raw:
-                self._encode_batch(d, o, k)
+            self._encode_batch(data, range(SEQ_WORD, n * slot, slot), karr.tolist())
             return
         counts = np.bincount(karr).tolist()
         bulk = [k for k, c in enumerate(counts) if c >= BULK_MIN_RECORDS and k in self._bulk]
@@ -467,7 +474,8 @@ class McapLogger:
         self.status.bad_records += 1
         if not self._reported_bad:
             self._reported_bad = True
-            self._log(t, 3, f"unloggable {Kind(kind).name} record: {exc}")
+            # at the record's time, or 0 if that is not an MCAP time (negative)
+            self._log(max(t, 0), 3, f"unloggable {Kind(kind).name} record: {exc}")
 
     def poll(self, now_ns: int) -> None:
         if self._writer is None:

@@ -37,6 +37,9 @@ except ImportError:  # pragma: no cover - a declared dependency
     zstandard = None  # type: ignore[assignment]
 
 LIBRARY = "mcr-flight logs"
+_datasync = getattr(os, "fdatasync", os.fsync)
+"""fdatasync where there is one: the data and the file size (what a reader needs after a
+power cut), without the timestamps fsync also writes."""
 _LITTLE = sys.byteorder == "little"
 
 
@@ -244,9 +247,9 @@ class McapWriter:
         return len(blob)
 
     def sync(self) -> None:
-        """fsync the file (data older than the last flush survives a power cut)."""
+        """fdatasync the file (data older than the last flush survives a power cut)."""
         if self._fd >= 0:
-            os.fsync(self._fd)
+            _datasync(self._fd)
 
     def drop_backlog(self, keep_bytes: int = 0) -> int:
         """Forget the oldest chunks that could not be written until at most ``keep_bytes``

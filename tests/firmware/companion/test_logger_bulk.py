@@ -95,3 +95,37 @@ def test_bulk_struct_and_per_record_paths_write_identical_files(tmp_path):
     assert sum("mode" in x for x in texts) == 2
     assert len(log.topics["/mcr/pose"]) == 34  # 50 Hz of 666 ms
     assert log.topic("/mcr/telemetry").seqs == list(range(1, 334))
+
+
+def _runs_with_a_hole_and_a_negative_time(lg: McapLogger, direct: bool) -> None:
+    """Three runs: whole; one with its middle record lost (a list of offsets); whole
+    again, with a negative timestamp (not an MCAP time: counted, not logged)."""
+    buf = bytearray(ring_bytes(64))
+    w, r = RingWriter(buf, 64), RingReader(buf)
+    imu = SPECS[Kind.IMU].struct
+    lg.start()
+    for run, times in enumerate(((1000, 2000, 3000), (4000, 5000, 6000), (7000, -1, 9000))):
+        for i, t in enumerate(times):
+            w.write(imu, int(Kind.IMU), 3 * run + i, t, 1, *(float(t),) * 6, 20.0)
+        data, offs = r.read_batch()
+        if run == 1:
+            offs = [offs[0], offs[2]]
+        kinds = [int(Kind.IMU)] * len(offs)
+        if direct:
+            for o in offs:
+                f = imu.unpack_from(data, o)
+                lg.on_record(Kind.IMU, f[2], f[3:])
+        else:
+            lg.on_batch(data, offs, kinds, r.slot_size)
+    lg.close()
+
+
+def test_runs_with_lost_records_or_bad_times_match_the_per_record_path(tmp_path):
+    a = McapLogger(tmp_path / "a", boot_ns=BOOT, fsync=False)
+    b = McapLogger(tmp_path / "b", boot_ns=BOOT, fsync=False)
+    _runs_with_a_hole_and_a_negative_time(a, direct=False)
+    _runs_with_a_hole_and_a_negative_time(b, direct=True)
+    assert a.status.bad_records == b.status.bad_records == 1
+    assert Path(a.status.path).read_bytes() == Path(b.status.path).read_bytes()
+    imu = read_log(a.status.path).topic("/mcr/imu")
+    assert imu.times == [1000, 2000, 3000, 4000, 6000, 7000, 9000]
