@@ -212,10 +212,12 @@ class McrDynamics:
     def step(self, h: float) -> None:
         """Advance the state by ``h`` seconds with classic RK4 (inputs held over the step).
 
-        The four stages evaluate the model of :meth:`_deriv` fused into one loop with the
-        parameters in locals: the same arithmetic without a call, a 15-tuple and ~50 tuple
-        indexings per stage (the step is the largest single cost of a SIL tick).
-        ``tests/sil/test_mcr_dynamics.py`` checks it against RK4 over :meth:`_deriv`.
+        The four stages evaluate the model of :meth:`_deriv` written out one after the other,
+        with the parameters in locals and every stage derivative in its own local (suffix 1-4):
+        the same arithmetic without a call, a 15-tuple, tuple indexing or weighted running
+        sums per stage (the step is the largest single cost of a SIL tick). A change to the
+        model goes into :meth:`_deriv` and the four stages alike;
+        ``tests/sil/test_mcr_dynamics.py`` checks the step against RK4 over :meth:`_deriv`.
         """
         kt, inv_2rho_a, lr, half_rho = self.kt, self.inv_2rho_a, self.lr, self.half_rho
         half_s, fa, st, cd0, kk = (half_rho * self.fin_s, self.fin_a, self.fin_stall,
@@ -236,122 +238,293 @@ class McrDynamics:
         p0, q0, r0, w10, w20 = self.p, self.q, self.r, self.w1, self.w2
         vn, ve, vd, qw, qx, qy, qz, p, q, r, w1, w2 = (vn0, ve0, vd0, qw0, qx0, qy0, qz0,
                                                        p0, q0, r0, w10, w20)
-        # weighted stage sums (k1 + 2 k2 + 2 k3 + k4) of every derivative, and of the
-        # stage velocities for the position (p' = v)
-        s_pn = s_pe = s_pd = s_vn = s_ve = s_vd = 0.0
-        s_qw = s_qx = s_qy = s_qz = s_p = s_q = s_r = s_w1 = s_w2 = 0.0
-        s_fx = s_fy = s_fz = 0.0
         hh = 0.5 * h
-        for wk, cn in ((1.0, hh), (2.0, hh), (2.0, h), (1.0, 0.0)):
-            # rotation body->NED (2 q_i q_j products; scaling by 2 is exact)
-            x2, y2, z2 = qx + qx, qy + qy, qz + qz
-            xx, yy, zz = qx * x2, qy * y2, qz * z2
-            xy, xz, yz = qx * y2, qx * z2, qy * z2
-            wx, wy, wz = qw * x2, qw * y2, qw * z2
-            r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
-            r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
-            r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
-            ub = r11 * vn + r21 * ve + r31 * vd
-            vb = r12 * vn + r22 * ve + r32 * vd
-            wb = r13 * vn + r23 * ve + r33 * vd
-            w1s, w2s = w1 * w1, w2 * w2
-            tc = kt * (w1s + w2s)
-            vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0  # eq. 8
-            az_ = vh - wb
-            # pitch pair (see _fin; the linear range inline)
-            ux = -(ub + q * lr)
-            v2 = ux * ux + az_ * az_
-            if v2 > 1e-9:
-                al = d_pitch + atan2_(ux, az_)
-                if -st <= al <= st:
-                    cl = fa * al
-                    cd = cd0 + cl * cl * kk
-                    qs = half_s * sqrt_(v2)
-                    fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
-                else:
-                    fpx, fpz = fin(ux, az_, d_pitch)
+        hq, h2 = 0.5 * hh, 0.5 * h  # steps of the doubled quaternion derivative
+        # -- stage 1, at x0 -----------------------------------------------------------------
+        # rotation body->NED (2 q_i q_j products; scaling by 2 is exact)
+        x2, y2, z2 = qx + qx, qy + qy, qz + qz
+        xx, yy, zz = qx * x2, qy * y2, qz * z2
+        xy, xz, yz = qx * y2, qx * z2, qy * z2
+        wx, wy, wz = qw * x2, qw * y2, qw * z2
+        r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
+        r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
+        r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
+        ub = r11 * vn + r21 * ve + r31 * vd
+        vb = r12 * vn + r22 * ve + r32 * vd
+        wb = r13 * vn + r23 * ve + r33 * vd
+        w1s, w2s = w1 * w1, w2 * w2
+        tc = kt * (w1s + w2s)
+        vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0  # eq. 8
+        az_ = vh - wb
+        # pitch pair (see _fin; the linear range inline)
+        ux = -(ub + q * lr)
+        v2 = ux * ux + az_ * az_
+        if v2 > 1e-9:
+            al = d_pitch + atan2_(ux, az_)
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
             else:
-                fpx = fpz = 0.0
-            # roll pair
-            uy = -(vb - p * lr)
-            v2 = uy * uy + az_ * az_
-            if v2 > 1e-9:
-                al = atan2_(uy, az_) - d_roll
-                if -st <= al <= st:
-                    cl = fa * al
-                    cd = cd0 + cl * cl * kk
-                    qs = half_s * sqrt_(v2)
-                    fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
-                else:
-                    fry, frz = fin(uy, az_, -d_roll)
+                fpx, fpz = fin(ux, az_, d_pitch)
+        else:
+            fpx = fpz = 0.0
+        # roll pair
+        uy = -(vb - p * lr)
+        v2 = uy * uy + az_ * az_
+        if v2 > 1e-9:
+            al = atan2_(uy, az_) - d_roll
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
             else:
-                fry = frz = 0.0
-            vmag = sqrt_(ub * ub + vb * vb + wb * wb)  # fuselage drag
-            kd = kd_xy * vmag
-            fx = fpx - kd * ub
-            fy = fry - kd * vb
-            fz = fpz + frz - kd_z * vmag * wb - tc
-            an = (r11 * fx + r12 * fy + r13 * fz + gn) * m_inv
-            ae = (r21 * fx + r22 * fy + r23 * fz + ge) * m_inv
-            ad = (r31 * fx + r32 * fy + r33 * fz + gd) * m_inv + g
-            w1d = (w1_cmd - w1) / tau_m
-            w2d = (w2_cmd - w2) / tau_m
-            hz = ir * (s1 * w1 + s2 * w2)
-            pd_ = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
-            qd_ = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
-            rd_ = (ns1 * (kq * w1s + ir * w1d) + ns2 * (kq * w2s + ir * w2d)
-                   - iyy_ixx * p * q) / izz
-            # q' = 1/2 q (x) (0, w): twice that here, the 1/2 is folded into the step sizes
-            qwd = -qx * p - qy * q - qz * r
-            qxd = qw * p + qy * r - qz * q
-            qyd = qw * q - qx * r + qz * p
-            qzd = qw * r + qx * q - qy * p
-            s_pn += wk * vn
-            s_pe += wk * ve
-            s_pd += wk * vd
-            s_vn += wk * an
-            s_ve += wk * ae
-            s_vd += wk * ad
-            s_qw += wk * qwd
-            s_qx += wk * qxd
-            s_qy += wk * qyd
-            s_qz += wk * qzd
-            s_p += wk * pd_
-            s_q += wk * qd_
-            s_r += wk * rd_
-            s_w1 += wk * w1d
-            s_w2 += wk * w2d
-            s_fx += wk * fx
-            s_fy += wk * fy
-            s_fz += wk * fz
-            if cn == 0.0:
-                break
-            vn, ve, vd = vn0 + cn * an, ve0 + cn * ae, vd0 + cn * ad
-            cq = 0.5 * cn
-            qw, qx, qy, qz = qw0 + cq * qwd, qx0 + cq * qxd, qy0 + cq * qyd, qz0 + cq * qzd
-            p, q, r = p0 + cn * pd_, q0 + cn * qd_, r0 + cn * rd_
-            w1, w2 = w10 + cn * w1d, w20 + cn * w2d
+                fry, frz = fin(uy, az_, -d_roll)
+        else:
+            fry = frz = 0.0
+        vmag = sqrt_(ub * ub + vb * vb + wb * wb)  # fuselage drag
+        kd = kd_xy * vmag
+        fx1 = fpx - kd * ub
+        fy1 = fry - kd * vb
+        fz1 = fpz + frz - kd_z * vmag * wb - tc
+        an1 = (r11 * fx1 + r12 * fy1 + r13 * fz1 + gn) * m_inv
+        ae1 = (r21 * fx1 + r22 * fy1 + r23 * fz1 + ge) * m_inv
+        ad1 = (r31 * fx1 + r32 * fy1 + r33 * fz1 + gd) * m_inv + g
+        w1d1 = (w1_cmd - w1) / tau_m
+        w2d1 = (w2_cmd - w2) / tau_m
+        hz = ir * (s1 * w1 + s2 * w2)
+        pd_1 = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
+        qd_1 = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
+        rd_1 = (ns1 * (kq * w1s + ir * w1d1) + ns2 * (kq * w2s + ir * w2d1)
+                - iyy_ixx * p * q) / izz
+        # q' = 1/2 q (x) (0, w): twice that here, the 1/2 is folded into the step sizes
+        qwd1 = -qx * p - qy * q - qz * r
+        qxd1 = qw * p + qy * r - qz * q
+        qyd1 = qw * q - qx * r + qz * p
+        qzd1 = qw * r + qx * q - qy * p
+        vn, ve, vd = vn0 + hh * an1, ve0 + hh * ae1, vd0 + hh * ad1
+        qw, qx, qy, qz = (qw0 + hq * qwd1, qx0 + hq * qxd1,
+                          qy0 + hq * qyd1, qz0 + hq * qzd1)
+        p, q, r = p0 + hh * pd_1, q0 + hh * qd_1, r0 + hh * rd_1
+        w1, w2 = w10 + hh * w1d1, w20 + hh * w2d1
+        # -- stage 2, at x0 + h/2 k1 --------------------------------------------------------
+        x2, y2, z2 = qx + qx, qy + qy, qz + qz
+        xx, yy, zz = qx * x2, qy * y2, qz * z2
+        xy, xz, yz = qx * y2, qx * z2, qy * z2
+        wx, wy, wz = qw * x2, qw * y2, qw * z2
+        r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
+        r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
+        r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
+        ub = r11 * vn + r21 * ve + r31 * vd
+        vb = r12 * vn + r22 * ve + r32 * vd
+        wb = r13 * vn + r23 * ve + r33 * vd
+        w1s, w2s = w1 * w1, w2 * w2
+        tc = kt * (w1s + w2s)
+        vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0
+        az_ = vh - wb
+        ux = -(ub + q * lr)
+        v2 = ux * ux + az_ * az_
+        if v2 > 1e-9:
+            al = d_pitch + atan2_(ux, az_)
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
+            else:
+                fpx, fpz = fin(ux, az_, d_pitch)
+        else:
+            fpx = fpz = 0.0
+        uy = -(vb - p * lr)
+        v2 = uy * uy + az_ * az_
+        if v2 > 1e-9:
+            al = atan2_(uy, az_) - d_roll
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
+            else:
+                fry, frz = fin(uy, az_, -d_roll)
+        else:
+            fry = frz = 0.0
+        vmag = sqrt_(ub * ub + vb * vb + wb * wb)
+        kd = kd_xy * vmag
+        fx2 = fpx - kd * ub
+        fy2 = fry - kd * vb
+        fz2 = fpz + frz - kd_z * vmag * wb - tc
+        an2 = (r11 * fx2 + r12 * fy2 + r13 * fz2 + gn) * m_inv
+        ae2 = (r21 * fx2 + r22 * fy2 + r23 * fz2 + ge) * m_inv
+        ad2 = (r31 * fx2 + r32 * fy2 + r33 * fz2 + gd) * m_inv + g
+        w1d2 = (w1_cmd - w1) / tau_m
+        w2d2 = (w2_cmd - w2) / tau_m
+        hz = ir * (s1 * w1 + s2 * w2)
+        pd_2 = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
+        qd_2 = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
+        rd_2 = (ns1 * (kq * w1s + ir * w1d2) + ns2 * (kq * w2s + ir * w2d2)
+                - iyy_ixx * p * q) / izz
+        qwd2 = -qx * p - qy * q - qz * r
+        qxd2 = qw * p + qy * r - qz * q
+        qyd2 = qw * q - qx * r + qz * p
+        qzd2 = qw * r + qx * q - qy * p
+        vn, ve, vd = vn0 + hh * an2, ve0 + hh * ae2, vd0 + hh * ad2
+        qw, qx, qy, qz = (qw0 + hq * qwd2, qx0 + hq * qxd2,
+                          qy0 + hq * qyd2, qz0 + hq * qzd2)
+        p, q, r = p0 + hh * pd_2, q0 + hh * qd_2, r0 + hh * rd_2
+        w1, w2 = w10 + hh * w1d2, w20 + hh * w2d2
+        # -- stage 3, at x0 + h/2 k2 --------------------------------------------------------
+        x2, y2, z2 = qx + qx, qy + qy, qz + qz
+        xx, yy, zz = qx * x2, qy * y2, qz * z2
+        xy, xz, yz = qx * y2, qx * z2, qy * z2
+        wx, wy, wz = qw * x2, qw * y2, qw * z2
+        r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
+        r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
+        r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
+        ub = r11 * vn + r21 * ve + r31 * vd
+        vb = r12 * vn + r22 * ve + r32 * vd
+        wb = r13 * vn + r23 * ve + r33 * vd
+        w1s, w2s = w1 * w1, w2 * w2
+        tc = kt * (w1s + w2s)
+        vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0
+        az_ = vh - wb
+        ux = -(ub + q * lr)
+        v2 = ux * ux + az_ * az_
+        if v2 > 1e-9:
+            al = d_pitch + atan2_(ux, az_)
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
+            else:
+                fpx, fpz = fin(ux, az_, d_pitch)
+        else:
+            fpx = fpz = 0.0
+        uy = -(vb - p * lr)
+        v2 = uy * uy + az_ * az_
+        if v2 > 1e-9:
+            al = atan2_(uy, az_) - d_roll
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
+            else:
+                fry, frz = fin(uy, az_, -d_roll)
+        else:
+            fry = frz = 0.0
+        vmag = sqrt_(ub * ub + vb * vb + wb * wb)
+        kd = kd_xy * vmag
+        fx3 = fpx - kd * ub
+        fy3 = fry - kd * vb
+        fz3 = fpz + frz - kd_z * vmag * wb - tc
+        an3 = (r11 * fx3 + r12 * fy3 + r13 * fz3 + gn) * m_inv
+        ae3 = (r21 * fx3 + r22 * fy3 + r23 * fz3 + ge) * m_inv
+        ad3 = (r31 * fx3 + r32 * fy3 + r33 * fz3 + gd) * m_inv + g
+        w1d3 = (w1_cmd - w1) / tau_m
+        w2d3 = (w2_cmd - w2) / tau_m
+        hz = ir * (s1 * w1 + s2 * w2)
+        pd_3 = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
+        qd_3 = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
+        rd_3 = (ns1 * (kq * w1s + ir * w1d3) + ns2 * (kq * w2s + ir * w2d3)
+                - iyy_ixx * p * q) / izz
+        qwd3 = -qx * p - qy * q - qz * r
+        qxd3 = qw * p + qy * r - qz * q
+        qyd3 = qw * q - qx * r + qz * p
+        qzd3 = qw * r + qx * q - qy * p
+        vn, ve, vd = vn0 + h * an3, ve0 + h * ae3, vd0 + h * ad3
+        qw, qx, qy, qz = (qw0 + h2 * qwd3, qx0 + h2 * qxd3,
+                          qy0 + h2 * qyd3, qz0 + h2 * qzd3)
+        p, q, r = p0 + h * pd_3, q0 + h * qd_3, r0 + h * rd_3
+        w1, w2 = w10 + h * w1d3, w20 + h * w2d3
+        # -- stage 4, at x0 + h k3 ----------------------------------------------------------
+        x2, y2, z2 = qx + qx, qy + qy, qz + qz
+        xx, yy, zz = qx * x2, qy * y2, qz * z2
+        xy, xz, yz = qx * y2, qx * z2, qy * z2
+        wx, wy, wz = qw * x2, qw * y2, qw * z2
+        r11, r12, r13 = 1.0 - (yy + zz), xy - wz, xz + wy
+        r21, r22, r23 = xy + wz, 1.0 - (xx + zz), yz - wx
+        r31, r32, r33 = xz - wy, yz + wx, 1.0 - (xx + yy)
+        ub = r11 * vn + r21 * ve + r31 * vd
+        vb = r12 * vn + r22 * ve + r32 * vd
+        wb = r13 * vn + r23 * ve + r33 * vd
+        w1s, w2s = w1 * w1, w2 * w2
+        tc = kt * (w1s + w2s)
+        vh = sqrt_(tc * inv_2rho_a) if tc > 0.0 else 0.0
+        az_ = vh - wb
+        ux = -(ub + q * lr)
+        v2 = ux * ux + az_ * az_
+        if v2 > 1e-9:
+            al = d_pitch + atan2_(ux, az_)
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fpx, fpz = qs * (cl * az_ + cd * ux), qs * (cd * az_ - cl * ux)
+            else:
+                fpx, fpz = fin(ux, az_, d_pitch)
+        else:
+            fpx = fpz = 0.0
+        uy = -(vb - p * lr)
+        v2 = uy * uy + az_ * az_
+        if v2 > 1e-9:
+            al = atan2_(uy, az_) - d_roll
+            if -st <= al <= st:
+                cl = fa * al
+                cd = cd0 + cl * cl * kk
+                qs = half_s * sqrt_(v2)
+                fry, frz = qs * (cl * az_ + cd * uy), qs * (cd * az_ - cl * uy)
+            else:
+                fry, frz = fin(uy, az_, -d_roll)
+        else:
+            fry = frz = 0.0
+        vmag = sqrt_(ub * ub + vb * vb + wb * wb)
+        kd = kd_xy * vmag
+        fx4 = fpx - kd * ub
+        fy4 = fry - kd * vb
+        fz4 = fpz + frz - kd_z * vmag * wb - tc
+        an4 = (r11 * fx4 + r12 * fy4 + r13 * fz4 + gn) * m_inv
+        ae4 = (r21 * fx4 + r22 * fy4 + r23 * fz4 + ge) * m_inv
+        ad4 = (r31 * fx4 + r32 * fy4 + r33 * fz4 + gd) * m_inv + g
+        w1d4 = (w1_cmd - w1) / tau_m
+        w2d4 = (w2_cmd - w2) / tau_m
+        hz = ir * (s1 * w1 + s2 * w2)
+        pd_4 = (nlr * fry - q * hz - izz_iyy * q * r) / ixx
+        qd_4 = (lr * fpx + p * hz - ixx_izz * r * p) / iyy
+        rd_4 = (ns1 * (kq * w1s + ir * w1d4) + ns2 * (kq * w2s + ir * w2d4)
+                - iyy_ixx * p * q) / izz
+        qwd4 = -qx * p - qy * q - qz * r
+        qxd4 = qw * p + qy * r - qz * q
+        qyd4 = qw * q - qx * r + qz * p
+        qzd4 = qw * r + qx * q - qy * p
+        # -- k1 + 2 k2 + 2 k3 + k4 --------------------------------------------------------
         h6 = h / 6.0
-        self.pn += h6 * s_pn
-        self.pe += h6 * s_pe
-        self.pd += h6 * s_pd
-        self.vn = vn0 + h6 * s_vn
-        self.ve = ve0 + h6 * s_ve
-        self.vd = vd0 + h6 * s_vd
-        h12 = 0.5 * h6
-        qw, qx, qy, qz = qw0 + h12 * s_qw, qx0 + h12 * s_qx, qy0 + h12 * s_qy, qz0 + h12 * s_qz
+        # position (p' = v): the stage velocities sum to 6 v0 + h (a1 + a2 + a3)
+        self.pn += h6 * (6.0 * vn0 + h * (an1 + an2 + an3))
+        self.pe += h6 * (6.0 * ve0 + h * (ae1 + ae2 + ae3))
+        self.pd += h6 * (6.0 * vd0 + h * (ad1 + ad2 + ad3))
+        self.vn = vn0 + h6 * (an1 + 2.0 * (an2 + an3) + an4)
+        self.ve = ve0 + h6 * (ae1 + 2.0 * (ae2 + ae3) + ae4)
+        self.vd = vd0 + h6 * (ad1 + 2.0 * (ad2 + ad3) + ad4)
+        h12 = 0.5 * h6  # the quaternion derivatives above are twice q'
+        qw = qw0 + h12 * (qwd1 + 2.0 * (qwd2 + qwd3) + qwd4)
+        qx = qx0 + h12 * (qxd1 + 2.0 * (qxd2 + qxd3) + qxd4)
+        qy = qy0 + h12 * (qyd1 + 2.0 * (qyd2 + qyd3) + qyd4)
+        qz = qz0 + h12 * (qzd1 + 2.0 * (qzd2 + qzd3) + qzd4)
         n = 1.0 / sqrt_(qw * qw + qx * qx + qy * qy + qz * qz)
         self.qw, self.qx, self.qy, self.qz = qw * n, qx * n, qy * n, qz * n
-        self.p = p0 + h6 * s_p
-        self.q = q0 + h6 * s_q
-        self.r = r0 + h6 * s_r
-        self.w1 = w10 + h6 * s_w1
-        self.w2 = w20 + h6 * s_w2
+        self.p = p0 + h6 * (pd_1 + 2.0 * (pd_2 + pd_3) + pd_4)
+        self.q = q0 + h6 * (qd_1 + 2.0 * (qd_2 + qd_3) + qd_4)
+        self.r = r0 + h6 * (rd_1 + 2.0 * (rd_2 + rd_3) + rd_4)
+        self.w1 = w10 + h6 * (w1d1 + 2.0 * (w1d2 + w1d3) + w1d4)
+        self.w2 = w20 + h6 * (w2d1 + 2.0 * (w2d2 + w2d3) + w2d4)
         # specific force (body, what an accelerometer measures) averaged over the step with
         # the RK4 weights, as a DLPF'd accelerometer sees it
-        self.sf_x = s_fx * m_inv / 6.0
-        self.sf_y = s_fy * m_inv / 6.0
-        self.sf_z = s_fz * m_inv / 6.0
+        self.sf_x = (fx1 + 2.0 * (fx2 + fx3) + fx4) * m_inv / 6.0
+        self.sf_y = (fy1 + 2.0 * (fy2 + fy3) + fy4) * m_inv / 6.0
+        self.sf_z = (fz1 + 2.0 * (fz2 + fz3) + fz4) * m_inv / 6.0
         self.t_s += h
         if self.ground_enabled:
             self._ground()

@@ -150,13 +150,13 @@ STATE = ("pn", "pe", "pd", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "p", "q", "
          "sf_x", "sf_y", "sf_z")
 
 
-@pytest.mark.parametrize("d_pitch", [0.05, 0.6])  # linear lift, and past the fin's stall
+@pytest.mark.parametrize("d_pitch", [0.05, 0.6])  # linear lift, and both pairs past stall
 def test_fused_step_is_rk4_over_the_reference_model(d_pitch):
     m = McrDynamics(vehicle())
     m.set_attitude(*quat_from_euler(-0.17, 0.08, 0.3))
     m.w1, m.w1_cmd, m.w2, m.w2_cmd = 800.0, 860.0, 790.0, 700.0
     m.vn, m.ve, m.vd, m.p, m.q, m.r = 1.0, -0.5, 0.3, 0.4, -0.3, 0.2
-    m.d_roll, m.d_pitch = -0.1, d_pitch
+    m.d_roll, m.d_pitch = (-0.1 if d_pitch < 0.5 else -0.6), d_pitch
     m.ext_fn, m.ext_fe, m.ext_fd = 0.1, -0.2, 0.05
     for _ in range(50):
         expected = _rk4_over_deriv(m, 0.002)
