@@ -49,7 +49,8 @@ class BulkKind:
     runs).
     """
 
-    __slots__ = ("cid", "size", "slot_size", "_runs", "_template_bytes", "_ts_at", "_fields")
+    __slots__ = ("cid", "size", "slot_size", "_runs", "_template_bytes", "_ts_at", "_fields",
+                 "_used")
 
     def __init__(self, fmt: str, codec: FlatCodec, cid: int, slot_size: int) -> None:
         codes = _struct_codes(fmt)
@@ -87,15 +88,16 @@ class BulkKind:
         self._template_bytes = bytes(template)
         self._ts_at = SEQ_WORD + _TS_AT
         self._fields = fields
+        self._used = pos  # bytes of a slot the record occupies (the rest is never read)
 
     def gather(self, slots: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Slots ``rows`` of ``slots`` (uint8, one row per ring slot): a contiguous copy
-        (a row gather is a ``memcpy`` per slot)."""
-        return slots[rows]
+        """Slots ``rows`` of ``slots`` (uint8, one row per ring slot), cut to the bytes the
+        record occupies: a contiguous copy (a short ``memcpy`` per slot)."""
+        return slots[rows, :self._used]
 
     def column(self, records: np.ndarray, offset: int, dtype: str) -> np.ndarray:
         """The value at slot offset ``offset`` of each of ``records`` (from :meth:`gather`)."""
-        return np.ndarray((len(records),), dtype, records, offset, (self.slot_size,))
+        return np.ndarray((len(records),), dtype, records, offset, (records.strides[0],))
 
     def timestamps(self, records: np.ndarray) -> np.ndarray:
         return self.column(records, self._ts_at, "<i8")
@@ -119,9 +121,9 @@ class BulkKind:
             seq[:] = np.arange(first_seq, first_seq + n, dtype=np.uint64) & 0xFFFFFFFF
         times = np.ndarray((n, 2), "<u8", buf, 15, (size, 8))  # log_time, publish_time
         times[:] = self.timestamps(records)[:, None]
-        slot = self.slot_size
+        row = records.strides[0]
         for src_at, dst_at, count, src, dst, stride in self._runs:
             out = np.ndarray((n, count), dst, buf, dst_at, (size, stride))
-            out[:] = np.ndarray((n, count), src, records, src_at, (slot, src.itemsize))
+            out[:] = np.ndarray((n, count), src, records, src_at, (row, src.itemsize))
         del seq, times, out  # release the buffer
         return buf
