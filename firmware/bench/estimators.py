@@ -31,8 +31,11 @@ Metrics, from the instant ours initialises to the end: attitude error = angle of
 ``q_true^-1 q_est`` (all three axes, deg), RMS and max; heading error = wrapped yaw difference
 (deg, RMS); altitude error = ``pos_d`` against the truth (m, RMS); cost = wall time of all
 update calls divided by the number of IMU samples (us; ours: imu + mag + baro + position
-updates, fastest of 5 runs of the whole recording; ahrs: its MARG update per IMU sample, one
-run, timed per call).
+updates, fastest of 5 runs of the whole recording (``--cost-runs``); with ``--cost-chunk N``
+the recording is timed in chunks of N events and the fastest run of each chunk counts, which
+on a shared machine leaves out the other processes' time slices as long as each chunk runs
+uninterrupted in one of the runs; ahrs: its MARG update per IMU sample, one run, timed per
+call).
 """
 
 from __future__ import annotations
@@ -56,6 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="only this recording (repeatable); default: all")
     parser.add_argument("--no-ahrs", action="store_true",
                         help="skip the ahrs filters (ours only)")
+    parser.add_argument("--cost-runs", type=int, default=_COST_RUNS,
+                        help=f"timed runs of our estimator, fastest counts (default {_COST_RUNS})")
+    parser.add_argument("--cost-chunk", type=int, default=0,
+                        help="time in chunks of this many events, fastest run per chunk "
+                             "(robust on a loaded machine; default 0: whole runs)")
 
 
 def _angle_deg(q: tuple[float, ...], p: tuple[float, ...]) -> float:
@@ -82,7 +90,8 @@ def _params_for(rec: Any) -> dict[str, float]:
     return p
 
 
-def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dict[str, Any]]:
+def _run_ours(rec: Any, params: dict[str, float], cost_runs: int = _COST_RUNS,
+              cost_chunk: int = 0) -> tuple[dict[str, float], dict[str, Any]]:
     from estimators.estimator import Estimator
     from firmware.state import EstimatorState
 
@@ -119,22 +128,40 @@ def _run_ours(rec: Any, params: dict[str, float]) -> tuple[dict[str, float], dic
         hdg_err.append(wrap_pi(st.yaw_rad - euler_from_quat(*qt)[2]) * RAD2DEG)
         alt_err.append(st.pos_d_m - rec.truth_d[k])
     boot_bias = est.gyro_cal.bias if est.gyro_cal.done else (0.0, 0.0, 0.0)
-    # Cost: the same feed without scoring, the fastest of 5 runs (timeit's convention: on a
-    # shared machine the slower runs measure the other processes).
+    # Cost: the same feed without scoring, the fastest of cost_runs runs (timeit's
+    # convention: on a shared machine the slower runs measure the other processes), or the
+    # sum over chunks of each chunk's fastest run.
     n_imu = len(rec.truth_q)
+    n_ev = len(rec.events)
+    clock = time.perf_counter
     costs = []
-    for _ in range(_COST_RUNS):
+    chunk_best = [math.inf] * (-(-n_ev // cost_chunk) if cost_chunk > 0 else 0)
+    for _ in range(cost_runs):
         e2 = Estimator(params, None)
         calls: dict[str, Callable[[Any], bool]] = {
             "imu": e2.update_imu, "mag": e2.update_mag, "baro": e2.update_baro,
             "pos": e2.update_position, "bat": e2.update_battery}
         feed = [(calls[kind], s) for kind, s in rec.events]
-        t0 = time.perf_counter()
-        for i, (f, s) in enumerate(feed):
-            f(s)
-            if i == armed_at:
-                e2.set_armed(True)
-        costs.append((time.perf_counter() - t0) / n_imu * 1e6)
+        if cost_chunk <= 0:
+            t0 = clock()
+            for i, (f, s) in enumerate(feed):
+                f(s)
+                if i == armed_at:
+                    e2.set_armed(True)
+            costs.append((clock() - t0) / n_imu * 1e6)
+            continue
+        for c, c0 in enumerate(range(0, n_ev, cost_chunk)):
+            t0 = clock()
+            for i in range(c0, min(c0 + cost_chunk, n_ev)):
+                f, s = feed[i]
+                f(s)
+                if i == armed_at:
+                    e2.set_armed(True)
+            dt = clock() - t0
+            if dt < chunk_best[c]:
+                chunk_best[c] = dt
+    if chunk_best:
+        costs.append(sum(chunk_best) / n_imu * 1e6)
     out = {
         "attitude_rms_deg": _rms(att_err),
         "attitude_max_deg": max(att_err) if att_err else float("nan"),
@@ -227,6 +254,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             raise McrError(f"unknown recording {n!r} (known: {', '.join(RECORDINGS)})")
     if not args.duration > 3.0:
         raise McrError("--duration must be more than 3 s (2 s of it is the boot period)")
+    cost_runs = getattr(args, "cost_runs", _COST_RUNS)
+    cost_chunk = getattr(args, "cost_chunk", 0)
+    if cost_runs < 1:
+        raise McrError(f"--cost-runs must be at least 1 (got {cost_runs})")
+    if cost_chunk < 0:
+        raise McrError(f"--cost-chunk must be 0 (whole runs) or positive (got {cost_chunk})")
     use_ahrs = not args.no_ahrs
     if use_ahrs:
         try:
@@ -238,7 +271,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for n in names:
         rec = make_recording(n, args.duration)
         params = _params_for(rec)
-        ours, info = _run_ours(rec, params)
+        ours, info = _run_ours(rec, params, cost_runs, cost_chunk)
         entry: dict[str, Any] = {"ours": ours}
         if use_ahrs:
             rows = _calibrated_stream(rec, params, info["boot_bias"])

@@ -31,8 +31,23 @@ def test_bench_shape_for_ours_without_ahrs():
     assert ours["attitude_rms_deg"] < 2.0  # a broken frame or sign shows as tens of degrees
 
 
+def test_bench_chunked_cost_is_finite_and_close_to_whole_runs():
+    base = dict(duration=3.5, recording=["hover"], no_ahrs=True)
+    whole = bench.run(argparse.Namespace(**base, cost_runs=3, cost_chunk=0))
+    chunked = bench.run(argparse.Namespace(**base, cost_runs=3, cost_chunk=400))
+    w = whole["recordings"]["hover"]["ours"]
+    c = chunked["recordings"]["hover"]["ours"]
+    assert math.isfinite(c["us_per_update"]) and c["us_per_update"] > 0.0
+    assert c["attitude_rms_deg"] == w["attitude_rms_deg"]  # same run scored, only timing differs
+
+
 def test_bench_rejects_bad_arguments():
     with pytest.raises(McrError, match="unknown recording"):
         bench.run(argparse.Namespace(duration=4.0, recording=["nope"], no_ahrs=True))
     with pytest.raises(McrError, match="duration"):
         bench.run(argparse.Namespace(duration=1.0, recording=None, no_ahrs=True))
+    with pytest.raises(McrError, match="cost-runs"):
+        bench.run(argparse.Namespace(duration=4.0, recording=None, no_ahrs=True, cost_runs=0))
+    with pytest.raises(McrError, match="cost-chunk"):
+        bench.run(argparse.Namespace(duration=4.0, recording=None, no_ahrs=True,
+                                     cost_chunk=-1))
