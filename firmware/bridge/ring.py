@@ -142,7 +142,7 @@ class RingWriter:
 class RingReader:
     """The consuming side. ``read_into`` copies the next complete record or returns False."""
 
-    __slots__ = ("_buf", "_w", "_cap", "_slot", "_n", "dropped", "torn")
+    __slots__ = ("_buf", "_w", "_cap", "_slot", "_n", "dropped", "torn", "caught_up")
 
     def __init__(self, buf: bytearray | memoryview | mmap.mmap) -> None:
         self._buf = memoryview(buf)
@@ -155,6 +155,9 @@ class RingReader:
         self._n = 0
         self.dropped = 0  # records overwritten before they were read
         self.torn = 0  # reads that raced a writer and were retried
+        self.caught_up = False
+        """After :meth:`read_batch`: it returned every record the writer had announced
+        (another call now would most likely find none)."""
 
     def start_at_oldest(self) -> None:
         """Begin with the oldest record still in the ring, without counting the ones the
@@ -212,6 +215,7 @@ class RingReader:
                                                                   range(lo, hi, 2)]
             if s1 == want and s2 == want:  # the common case: all complete, none overwritten
                 self._n = (n + m) & MASK
+                self.caught_up = m == behind
                 return data, range(4, m * slot, slot)
             kept: list[int] = []
             busy = False
@@ -229,6 +233,7 @@ class RingReader:
                 n = (n + 1) & MASK
             self._n = n
             if kept or busy:
+                self.caught_up = False
                 return data, kept
             # every record of this run was lost: go on with the next run
 

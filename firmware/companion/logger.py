@@ -464,11 +464,12 @@ class McapLogger:
                 self._tel_t[r] = tlist[r]
                 self._tel_mode[r] = mlist[r]
         if poses:
-            cols = [enc.field(recs, i)[poses].tolist() for i in _POSE_IDX]
+            quat = enc.fields(recs, _POSE_IDX[0], 4)[poses].tolist()
+            pos = enc.fields(recs, _POSE_IDX[4], 3)[poses].tolist()
             for j, r in enumerate(poses):
                 actions.setdefault(rec_of[r], []).append(("pose", r))
                 self._tel_t[r] = tlist[r]
-                self._tel_pose[r] = tuple(c[j] for c in cols)
+                self._tel_pose[r] = (*quat[j], *pos[j])
 
     def _bad(self, kind: int, t: int, exc: Exception) -> None:
         self.status.bad_records += 1
@@ -754,6 +755,8 @@ _TELEMETRY = int(Kind.TELEMETRY)
 _MODE_IDX = TELEMETRY_FIELDS.index("mode")
 _POSE_IDX = tuple(TELEMETRY_FIELDS.index(n) for n in
                   ("q_w", "q_x", "q_y", "q_z", "pos_n_m", "pos_e_m", "pos_d_m"))
+assert _POSE_IDX == (*range(_POSE_IDX[0], _POSE_IDX[0] + 4), *range(_POSE_IDX[4],
+                                                                     _POSE_IDX[4] + 3))
 _GENERAL_KINDS = (Kind.EVENT, Kind.PARAM_SET)  # derived messages or filtering: on_record
 _HEAD_ARGS = 6  # MSG_HEAD: opcode, record length, channel, sequence, log_time, publish_time
 

@@ -95,6 +95,8 @@ class Pump:
                 if not offsets:
                     break
                 n += self._dispatch(data, offsets, reader.slot_size)
+                if reader.caught_up:
+                    break  # the rest comes with the next poll
         self.records += n
         return n
 

@@ -102,6 +102,16 @@ class BulkKind:
     def timestamps(self, records: np.ndarray) -> np.ndarray:
         return self.column(records, self._ts_at, "<i8")
 
+    def fields(self, records: np.ndarray, index: int, count: int) -> np.ndarray:
+        """Fields ``index .. index + count - 1`` of ``records`` as columns of one 2-D view;
+        they must be consecutive in the slot and of one type."""
+        at, dtype = self._fields[index]
+        size = np.dtype(dtype).itemsize
+        if any(self._fields[index + j] != (at + j * size, dtype) for j in range(count)):
+            raise ValueError("fields not consecutive and of one type")
+        return np.ndarray((len(records), count), dtype, records, at,
+                          (records.strides[0], size))
+
     def field(self, records: np.ndarray, index: int) -> np.ndarray:
         """Field ``index`` (in the record's field order) of ``records``."""
         return self.column(records, *self._fields[index])
