@@ -307,27 +307,27 @@ class FlightLoop:
                 out.write(_S_IMU, _K_IMU, self.seq, s.timestamp_ns, s.device_id,
                           s.gyro_x_rad_s, s.gyro_y_rad_s, s.gyro_z_rad_s, s.accel_x_m_s2,
                           s.accel_y_m_s2, s.accel_z_m_s2, s.temperature_c)
-        dev = hal.mag
-        if dev is not None:
-            m = dev.read()
+        mag_dev = hal.mag
+        if mag_dev is not None:
+            m = mag_dev.read()
             if m is not None:
                 est.update_mag(m)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
                     out.write(_S_MAG, _K_MAG, self.seq, m.timestamp_ns, m.device_id,
                               m.x_gauss, m.y_gauss, m.z_gauss)
-        dev = hal.baro
-        if dev is not None:
-            b = dev.read()
+        baro_dev = hal.baro
+        if baro_dev is not None:
+            b = baro_dev.read()
             if b is not None:
                 est.update_baro(b)
                 if out is not None:
                     self.seq = (self.seq + 1) & 0xFFFF
                     out.write(_S_BARO, _K_BARO, self.seq, b.timestamp_ns, b.device_id,
                               b.pressure_pa, b.temperature_c)
-        dev = hal.battery
-        if dev is not None:
-            bat = dev.read()
+        battery_dev = hal.battery
+        if battery_dev is not None:
+            bat = battery_dev.read()
             if bat is not None:
                 ub = self._update_battery
                 if ub is not None:
@@ -336,9 +336,9 @@ class FlightLoop:
                     self.seq = (self.seq + 1) & 0xFFFF
                     out.write(_S_BATTERY, _K_BATTERY, self.seq, bat.timestamp_ns,
                               bat.voltage_v, bat.current_a, bat.remaining_frac)
-        dev = hal.position
-        if dev is not None:
-            f = dev.read()
+        position_dev = hal.position
+        if position_dev is not None:
+            f = position_dev.read()
             if f is not None:
                 est.update_position(f)
                 if out is not None:
