@@ -25,6 +25,7 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
+from hal.frames import quat_rotate_inverse
 from hal.types import BaroSample, ImuSample, MagSample, PositionSample, sim_device_id
 from sil.mcr_dynamics import McrDynamics
 
@@ -212,15 +213,7 @@ class MagModel:
 
     def sample(self, t_ns: int) -> MagSample:
         m, s = self.model, self.spec
-        # the Earth field into the body frame, q* v q (hal.frames.quat_rotate_inverse inline)
-        w, x, y, z = m.qw, -m.qx, -m.qy, -m.qz
-        vx, vy, vz = s.field_n, s.field_e, s.field_d
-        tx = 2.0 * (y * vz - z * vy)
-        ty = 2.0 * (z * vx - x * vz)
-        tz = 2.0 * (x * vy - y * vx)
-        bx = vx + w * tx + (y * tz - z * ty)
-        by = vy + w * ty + (z * tx - x * tz)
-        bz = vz + w * tz + (x * ty - y * tx)
+        bx, by, bz = quat_rotate_inverse(m.qw, m.qx, m.qy, m.qz, s.field_n, s.field_e, s.field_d)
         hi, ex = self.hard_iron, self.extra
         bx += hi[0] + ex[0]
         by += hi[1] + ex[1]
