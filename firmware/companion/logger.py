@@ -13,6 +13,12 @@ directory in SIL unless ``--log-dir`` says otherwise). Topics (schemas in
 * ``/mcr/params`` (``mcr.ParameterSet``): a snapshot at start and every change;
 * ``/mcr/logger`` (``mcr.LoggerStatus``): the logger's health at every flush.
 
+Cost: the pump hands the logger whole runs of ring slots (:meth:`McapLogger.on_batch`); the
+logger copies them into one buffer and encodes them when the chunk ends, a few numpy calls
+per record kind (:mod:`firmware.logs.bulk`), with the same bytes in the same order as
+encoding record by record (``tests/firmware/companion/test_logger_bulk.py``). Records handed
+over one at a time (:meth:`McapLogger.on_record`) take a precompiled struct each.
+
 Crash safety: every ``flush_interval_s`` of loop time (``poll``'s ``now_ns``, which is the
 monotonic clock on the board) the chunk in progress is ended, written and fsynced, so a
 SIGKILL or power cut loses at most about one interval. Degraded, not dead: a failing file
