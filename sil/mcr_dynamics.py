@@ -19,7 +19,7 @@ Newton-Euler equations (eqs. 1-4) with the forces and moments of §2.2.1-2.2.3:
 The state is integrated with fixed-step RK4; rotor speeds follow a first-order lag to their
 commanded speeds inside the same RK4 step, servo deflections are held over a step (their
 dynamics are in :mod:`sil.actuators`). Attitude is a unit quaternion (body FRD -> NED),
-renormalised after each step. Everything is plain floats: at 500 Hz one step costs tens of
+renormalised after each step. Everything is plain floats: at 500 Hz one step costs about ten
 microseconds, which numpy's per-call overhead would multiply (ARCHITECTURE.md).
 
 Mapping to the paper (hal/frames.py): the pitch pair's lift ``L`` acts along ``-x`` of the
