@@ -307,10 +307,10 @@ class McapWriter:
             return
         size = len(chunk)
         used = [(cid, idx) for cid, idx in self._index.items() if idx]
-        times = [np.frombuffer(idx, np.uint64)[0::2] for _, idx in used]
-        start = int(min(t.min() for t in times))
-        end = int(max(t.max() for t in times))
-        del times  # the views export the arrays' buffers, which are emptied below
+        # (log_time, offset) pairs of every channel in one array: a few numpy calls
+        pairs = np.frombuffer(b"".join([memoryview(idx) for _, idx in used]), np.uint64)
+        start = int(pairs[0::2].min())
+        end = int(pairs[0::2].max())
         data = self._zstd.compress(chunk) if self._zstd is not None else bytes(chunk)
         fields = (fmt.CHUNK_HEAD.pack(start, end, size, zlib.crc32(chunk))
                   + fmt.string(self._compression) + fmt.U64.pack(len(data)))

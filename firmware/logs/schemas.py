@@ -152,6 +152,24 @@ def schema_bytes(f: FileDef) -> bytes:
     return descriptor_set(f)
 
 
+def _uvarint(v: int) -> bytes:
+    """:func:`~firmware.logs.protobuf.varint` of ``v >= 0``, unrolled up to 2^35 (the
+    nanoseconds and seconds of a timestamp)."""
+    if v < 0x80:
+        return bytes((v,))
+    if v < 0x4000:
+        return bytes((v & 0x7F | 0x80, v >> 7))
+    if v < 0x200000:
+        return bytes((v & 0x7F | 0x80, (v >> 7) & 0x7F | 0x80, v >> 14))
+    if v < 0x10000000:
+        return bytes((v & 0x7F | 0x80, (v >> 7) & 0x7F | 0x80, (v >> 14) & 0x7F | 0x80,
+                      v >> 21))
+    if v < 0x800000000:
+        return bytes((v & 0x7F | 0x80, (v >> 7) & 0x7F | 0x80, (v >> 14) & 0x7F | 0x80,
+                      (v >> 21) & 0x7F | 0x80, v >> 28))
+    return varint(v)
+
+
 def _pose_encoder():  # type: ignore[no-untyped-def]
     """Precompiled ``foxglove.PoseInFrame`` (frame :data:`POSE_FRAME`): the same bytes as the
     generic encoder of the message's mapping, for the one varying part (the timestamp's two
@@ -188,7 +206,7 @@ def _pose_encoder():  # type: ignore[no-untyped-def]
         """PoseInFrame at ``t_ns`` (ns), ``position`` (x, y, z) m and ``orientation``
         (x, y, z, w) in frame :data:`POSE_FRAME`. Not re-entrant (one argument list)."""
         sec, ns = divmod(t_ns, 1_000_000_000)
-        ts = sec_tag + varint(sec) + ns_tag + varint(ns)
+        ts = sec_tag + _uvarint(sec) + ns_tag + _uvarint(ns)
         args[vslots] = position
         args[qslots] = orientation
         return ts_tag + varint(len(ts)) + ts + st.pack(*args)

@@ -3,6 +3,8 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware.bridge.records import SPECS, Kind
 from firmware.logs import schemas as S
@@ -101,3 +103,23 @@ def test_flat_codec_rejects_foreign_layout():
     codec = FlatCodec(S.record_file(Kind.BARO).messages[0])
     assert codec.decode(b"\x00" * codec.size) is None
     assert codec.decode(b"") is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(min_value=0, max_value=2**63 - 1),
+       st.tuples(*(st.floats(allow_nan=False) for _ in range(3))),
+       st.tuples(*(st.floats(allow_nan=False) for _ in range(4))))
+def test_precompiled_pose_is_the_generic_encoding(t, position, orientation):
+    """schemas.encode_pose (one struct, unrolled varints) against the generic encoder, for
+    every timestamp length (hypothesis reaches the varint boundaries)."""
+    want = encode(S.WRITE_REGISTRY, S.POSE_IN_FRAME, {
+        "timestamp": {"seconds": t // 10**9, "nanos": t % 10**9}, "frame_id": S.POSE_FRAME,
+        "pose": {"position": dict(zip("xyz", position, strict=True)),
+                 "orientation": dict(zip("xyzw", orientation, strict=True))}})
+    assert S.encode_pose(t, position, orientation) == want
+
+
+@pytest.mark.parametrize("v", [0, 127, 128, 2**14 - 1, 2**14, 2**21, 2**28 - 1, 2**28,
+                               2**35 - 1, 2**35, 10**9 - 1])
+def test_unrolled_varint_boundaries(v):
+    assert S._uvarint(v) == varint(v)
