@@ -20,8 +20,10 @@ encoding record by record (``tests/firmware/companion/test_logger_bulk.py``). Re
 over one at a time (:meth:`McapLogger.on_record`) take a precompiled struct each.
 
 Crash safety: every ``flush_interval_s`` of loop time (``poll``'s ``now_ns``, which is the
-monotonic clock on the board) the chunk in progress is ended, written and fsynced, so a
-SIGKILL or power cut loses at most about one interval. Degraded, not dead: a failing file
+monotonic clock on the board) the chunk in progress is ended and written (a SIGKILL then
+loses at most about one interval), and an fdatasync of it is started in a background thread
+(a power cut loses at most about one interval plus the disk's sync latency; the file is
+synced before it is closed). Degraded, not dead: a failing file
 layer (ENOSPC, EIO, unwritable directory) never raises out of the service; the logger marks
 itself FAILED (:attr:`McapLogger.status`, a ``statustext`` callback for the MAVLink link, a
 ``foxglove.Log`` entry), keeps up to ``backlog_limit_bytes`` of data in memory, drops and
@@ -712,7 +714,7 @@ class McapLogger:
         try:
             w.flush()
             if self._fsync:
-                w.sync()
+                w.sync_soon()  # a failure shows at the next flush, which retries
         except OSError as exc:
             self._fail(now_ns, exc)
             self._bound_backlog()

@@ -6,8 +6,9 @@ companion's record pump twice, as fast as the CPU allows: once with no service, 
 the MCAP logger (flush + fsync every ``--flush-s`` of flight time, zstd). The difference of
 the process CPU time, divided by the flight's duration, is the logger's share of one core
 at full rate (the issue's budget: 15 %). Also reported: MB per minute of flight, encode
-cost per message, and the wall time of the slowest flush (write + fsync), which is how long
-the companion can be busy in one go.
+cost per message, and the wall time of the slowest flush (chunk encoding, compression and
+write; the fdatasync runs in a background thread), which is how long the companion can be
+busy in one go.
 
 The RT loop does not share any of this work: it only writes ring slots, which it does with
 or without a logger; a slow companion loses records (counted), it never delays the loop.

@@ -24,6 +24,7 @@ import os
 import sys
 import zlib
 from array import array
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,13 @@ LIBRARY = "mcr-flight logs"
 _datasync = getattr(os, "fdatasync", os.fsync)
 """fdatasync where there is one: the data and the file size (what a reader needs after a
 power cut), without the timestamps fsync also writes."""
+
+
+def _sync_and_close(fd: int) -> None:
+    try:
+        _datasync(fd)
+    finally:
+        os.close(fd)
 _LITTLE = sys.byteorder == "little"
 
 
@@ -113,6 +121,8 @@ class McapWriter:
         self._start_time = 0
         self._end_time = 0
         self.stats = WriterStats()
+        self._sync_pool: ThreadPoolExecutor | None = None
+        self._syncing: Future[None] | None = None
         self._chunk = bytearray()
         self._index: dict[int, array[int]] = {}  # channel -> (log_time, offset) pairs
 
@@ -247,9 +257,34 @@ class McapWriter:
         return len(blob)
 
     def sync(self) -> None:
-        """fdatasync the file (data older than the last flush survives a power cut)."""
+        """fdatasync the file (data older than the last flush survives a power cut), after
+        any :meth:`sync_soon` still running; raises its error if it failed."""
+        self.wait_synced()
         if self._fd >= 0:
             _datasync(self._fd)
+
+    def sync_soon(self) -> None:
+        """Start an fdatasync of everything written so far in a background thread and
+        return at once (the disk's latency, ~1 ms here, then does not hold up the caller:
+        lockstep SIL runs the logger inline). Raises the error of the previous one if it
+        failed (:class:`OSError`, as :meth:`sync` would have)."""
+        prev = self._syncing
+        if prev is not None and prev.done():
+            self._syncing = None
+            prev.result()  # its OSError, if any
+        if self._fd < 0:
+            return
+        if self._sync_pool is None:
+            self._sync_pool = ThreadPoolExecutor(1, thread_name_prefix="mcap-sync")
+        # its own descriptor: the file may be closed (and the number reused) meanwhile
+        self._syncing = self._sync_pool.submit(_sync_and_close, os.dup(self._fd))
+
+    def wait_synced(self) -> None:
+        """Wait for a :meth:`sync_soon` still running; raises its error if it failed."""
+        prev = self._syncing
+        if prev is not None:
+            self._syncing = None
+            prev.result()
 
     def drop_backlog(self, keep_bytes: int = 0) -> int:
         """Forget the oldest chunks that could not be written until at most ``keep_bytes``
@@ -276,6 +311,10 @@ class McapWriter:
 
     def abandon(self) -> None:
         """Close the file as it is (whatever is on disk stays a valid MCAP prefix)."""
+        if self._sync_pool is not None:
+            self._sync_pool.shutdown(wait=True)
+            self._sync_pool = None
+            self._syncing = None
         if self._fd >= 0:
             try:
                 os.close(self._fd)
