@@ -382,7 +382,10 @@ class McapLogger:
         for k in bulk:
             sizes[k] = self._bulk[k].size
         lens = sizes[karr]  # bytes of each record's message, 0: not bulk-encoded
-        blobs: list[bytearray] = []
+        # the bulk-encoded messages go straight to their places in ring order, gaps
+        # closed (the others are written between them below)
+        at = np.cumsum(lens) - lens  # where each record's message starts in `merged`
+        merged = np.empty(int(at[-1] + lens[-1]), np.uint8)
         done: list[tuple[BulkKind, np.ndarray]] = []
         actions: dict[int, list[tuple[str, int]]] = {}  # record -> derived messages after it
         for k in bulk:
@@ -390,20 +393,11 @@ class McapLogger:
             sel = order[bound[k] - counts[k]:bound[k]]
             recs = enc.gather(slots, sel)
             args = self._fast[k][2]
-            blobs.append(enc.encode(recs, args[3] + 1))  # type: ignore[operator]
+            enc.encode_into(recs, args[3] + 1, merged, at[sel])  # type: ignore[operator]
             args[3] = (args[3] + counts[k]) & 0xFFFFFFFF  # type: ignore[operator]
             done.append((enc, sel))
             if k == _TELEMETRY:
                 self._telemetry_actions(enc, recs, enc.timestamps(recs), sel, actions)
-        # the bulk-encoded messages in ring order, gaps closed: each kind's rows are put
-        # at their places through an overlapping byte-stride view (one row per byte offset)
-        at = np.cumsum(lens) - lens  # where each record's message starts in `merged`
-        total = int(at[-1] + lens[-1])
-        merged = np.empty(total, np.uint8)
-        for (enc, sel), blob in zip(done, blobs, strict=True):
-            rows = np.lib.stride_tricks.as_strided(
-                merged, (total - enc.size + 1, enc.size), (1, 1), writeable=True)
-            rows[at[sel]] = np.frombuffer(blob, np.uint8).reshape(len(sel), enc.size)
         merged_view = memoryview(merged)
         stops = sorted(set(np.flatnonzero(lens == 0).tolist()).union(actions))
         cuts = (at[stops] + lens[stops]).tolist() if stops else []

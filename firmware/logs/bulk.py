@@ -116,24 +116,34 @@ class BulkKind:
         """Field ``index`` (in the record's field order) of ``records``."""
         return self.column(records, *self._fields[index])
 
-    def encode(self, records: np.ndarray, first_seq: int) -> bytearray:
-        """The MCAP Message records of ``records`` (from :meth:`gather`), numbered from
-        ``first_seq`` (wrapping at 2^32). Timestamps must be >= 0 (MCAP times are
-        unsigned); the caller checks."""
+    def encode_into(self, records: np.ndarray, first_seq: int, out: np.ndarray,
+                    starts: np.ndarray) -> None:
+        """Write the MCAP Message records of ``records`` (from :meth:`gather`), numbered
+        from ``first_seq`` (wrapping at 2^32), into ``out`` (uint8) at byte offsets
+        ``starts``. Timestamps must be >= 0 (MCAP times are unsigned); the caller checks.
+
+        Each part is one scatter through a view of ``out`` with one row per byte offset
+        (rows overlap; the rows written do not), so the messages of several kinds land
+        interleaved in ring order without a copy per message."""
         n = len(records)
         size = self.size
-        buf = bytearray(self._template_bytes * n)
+        total = len(out)
+
+        def rows(dtype: str | np.dtype, count: int, stride: int) -> np.ndarray:
+            item = np.dtype(dtype).itemsize
+            return np.ndarray((total - (count - 1) * stride - item + 1, count), dtype, out,
+                              0, (1, stride))
+
+        rows(np.uint8, size, 1)[starts] = np.frombuffer(self._template_bytes, np.uint8)
         first_seq &= 0xFFFFFFFF
-        seq = np.ndarray((n,), "<u4", buf, 11, (size,))  # MSG_HEAD: op, length, channel
         if first_seq + n <= 1 << 32:
-            seq[:] = np.arange(first_seq, first_seq + n, dtype=np.uint32)
+            seq = np.arange(first_seq, first_seq + n, dtype=np.uint32)
         else:
-            seq[:] = np.arange(first_seq, first_seq + n, dtype=np.uint64) & 0xFFFFFFFF
-        times = np.ndarray((n, 2), "<u8", buf, 15, (size, 8))  # log_time, publish_time
-        times[:] = self.timestamps(records)[:, None]
+            seq = (np.arange(first_seq, first_seq + n, dtype=np.uint64)
+                   & 0xFFFFFFFF).astype(np.uint32)
+        rows("<u4", 1, 4)[starts + 11] = seq[:, None]  # MSG_HEAD: op, length, channel, seq
+        rows("<u8", 2, 8)[starts + 15] = self.timestamps(records)[:, None]  # log, publish
         row = records.strides[0]
         for src_at, dst_at, count, src, dst, stride in self._runs:
-            out = np.ndarray((n, count), dst, buf, dst_at, (size, stride))
-            out[:] = np.ndarray((n, count), src, records, src_at, (row, src.itemsize))
-        del seq, times, out  # release the buffer
-        return buf
+            rows(dst, count, stride)[starts + dst_at] = np.ndarray(
+                (n, count), src, records, src_at, (row, src.itemsize))
