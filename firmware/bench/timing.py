@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of both")
     p.add_argument("--cpu", type=int, default=None, help="CPU for both (default: the last)")
     p.add_argument("--vehicle", default="mcr")
+    p.add_argument("--prewake-us", type=int, default=None,
+                   help="the loop's pre-wake (mcr rt --prewake-us; default the loop's own, "
+                        "0 = off, to compare)")
     p.add_argument("--no-cyclictest", action="store_true", help="measure the loop only")
     p.add_argument("--flood", action="store_true",
                    help="also alternate quiet and flooded blocks: 10,000 malformed and valid "
@@ -71,6 +74,8 @@ def _run_loop_block(args: argparse.Namespace, cpu: int, seconds: float, tmp: str
            "--require-rt"]
     shm_dir = "/dev/shm" if os.path.isdir("/dev/shm") else tmp
     cmd += ["--shm-dir", shm_dir]
+    if getattr(args, "prewake_us", None) is not None:
+        cmd += ["--prewake-us", str(args.prewake_us)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 120)
     for ext in ("out", "in", "status"):
         try:
@@ -92,6 +97,7 @@ def _run_loop_block(args: argparse.Namespace, cpu: int, seconds: float, tmp: str
     acc["minor_page_faults_in_loop"] = (acc.get("minor_page_faults_in_loop", 0)
                                         + d["minor_page_faults_in_loop"])
     acc["rt"] = d["rt"]
+    acc["prewake_us"] = d.get("prewake_us", 0)
     return block_p99
 
 
@@ -146,8 +152,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     ex = loop_exec.summary_us()
     loop["exec_us"] = {"p50": ex["p50"], "p99": ex["p99"], "p999": ex["p999"],
                        "max": loop_acc["exec_max"]}
-    for k in ("overruns", "longest_overrun_run", "minor_page_faults_in_loop", "rt"):
-        loop[k] = loop_acc[k]
+    for k in ("overruns", "longest_overrun_run", "minor_page_faults_in_loop", "rt",
+              "prewake_us"):
+        loop[k] = loop_acc.get(k)
     result: dict[str, Any] = {
         "rate_hz": args.rate, "period_us": period_us, "duration_s_each": args.duration,
         "blocks_each": n_blocks, "priority": args.priority, "cpu": cpu, "loop": loop,

@@ -26,6 +26,7 @@ from firmware.rt import sched
 from firmware.rt.executive import ExecutiveConfig, run_executive
 
 DEFAULT_PRIORITY = 50  # below the kernel's threaded IRQs (50 on PREEMPT_RT: equal, FIFO order)
+DEFAULT_PREWAKE_US = ExecutiveConfig().prewake_us  # firmware.rt.clock, with the measurement
 
 
 def read_board_rt(path: str | None) -> dict[str, Any]:
@@ -42,7 +43,7 @@ def read_board_rt(path: str | None) -> dict[str, Any]:
     rt = data.get("rt", {})
     if not isinstance(rt, dict):
         raise ConfigError(f"board file {path}: [rt] must be a table")
-    unknown = set(rt) - {"priority", "cpu", "rate_hz"}
+    unknown = set(rt) - {"priority", "cpu", "rate_hz", "prewake_us"}
     if unknown:
         keys = ", ".join(sorted(unknown))
         raise ConfigError(f"board file {path}: unknown key(s) in [rt]: {keys}")
@@ -64,6 +65,10 @@ def _add_rt_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--priority", type=int, default=None,
                    help=f"SCHED_FIFO priority 1..99, 0 = none (default {DEFAULT_PRIORITY})")
     p.add_argument("--cpu", type=int, default=None, help="CPU to pin the loop to")
+    p.add_argument("--prewake-us", type=int, default=None,
+                   help=f"wake this long before each deadline, then sleep to it: the "
+                        f"deadline's wake-up runs warm (default {DEFAULT_PREWAKE_US}, board "
+                        f"[rt] prewake_us; 0 = off)")
     p.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     p.add_argument("--require-rt", action="store_true",
                    help="refuse to run when SCHED_FIFO or mlockall cannot be had")
@@ -116,6 +121,8 @@ def executive_config(args: argparse.Namespace) -> ExecutiveConfig:
                                                                         DEFAULT_PRIORITY)
     cpu = args.cpu if args.cpu is not None else board_rt.get("cpu")
     rate = args.rate if args.rate is not None else board_rt.get("rate_hz", 500)
+    prewake = args.prewake_us if getattr(args, "prewake_us", None) is not None \
+        else board_rt.get("prewake_us", DEFAULT_PREWAKE_US)
     cfg = ExecutiveConfig(
         rate_hz=rate,
         rt=sched.RtConfig(priority=prio, cpu=cpu, lock_memory=not args.no_mlock),
@@ -127,6 +134,7 @@ def executive_config(args: argparse.Namespace) -> ExecutiveConfig:
         warmup_ticks=getattr(args, "warmup", 1100),
         stats_path=getattr(args, "stats_json", None),
         quiet=getattr(args, "quiet", False),
+        prewake_us=prewake,
     )
     cfg.validate()
     if not os.path.isdir(args.shm_dir):

@@ -9,6 +9,17 @@ and the next deadline becomes the next period boundary still in the future - no 
 catch-up ticks, which would only make the next ticks late too (same policy as PX4's
 ``hrt`` work queues and Crazyflie's ``vTaskDelayUntil`` use with a check).
 
+Pre-wake (``prewake_ns``, default 0 here, 200 us in the RT executive): the timer first
+sleeps until ``deadline - prewake_ns`` and then, awake and with its own wake-up path in the
+caches and TLB, sleeps again until the deadline. The tick still starts at a real
+``clock_nanosleep(TIMER_ABSTIME)`` wake-up at the deadline; what changes is that this wake
+does not run cold. Measured on this 2-core VM (SCHED_FIFO 50, 500 Hz, 70 us of Python work
+per tick, plain and pre-woken ticks alternating in one process so that both see the same host
+noise; /tmp script in the issue 3 note): p99 wake-up latency 80-98 us plain against 39-43 us
+with 100-200 us of pre-wake; 30 us of pre-wake gives nothing (the first wake-up's own latency
+is about that). Cost: one more wake-up per tick (a few us of CPU). When a tick ends inside the
+pre-wake window, the first sleep returns at once.
+
 Nothing here allocates per tick beyond transient ints: the ``timespec`` and its ``byref``
 are made once.
 """
@@ -71,13 +82,17 @@ class PeriodicTimer:
     Use: ``start()``, then each tick ``latency = wait()`` ... work ... ``finish(t_end)``.
     """
 
-    __slots__ = ("period_ns", "deadline_ns", "overruns", "missed_deadlines", "ticks",
-                 "_sleeper", "_stop")
+    __slots__ = ("period_ns", "prewake_ns", "deadline_ns", "overruns", "missed_deadlines",
+                 "ticks", "_sleeper", "_stop")
 
-    def __init__(self, rate_hz: float) -> None:
+    def __init__(self, rate_hz: float, prewake_ns: int = 0) -> None:
         if not 0 < rate_hz <= 10_000:
             raise ConfigError(f"loop rate {rate_hz} Hz out of range (0, 10000]")
         self.period_ns = round(1e9 / rate_hz)
+        if not 0 <= prewake_ns <= self.period_ns // 2:
+            raise ConfigError(f"pre-wake {prewake_ns / 1000:g} us out of range 0.."
+                              f"{self.period_ns // 2000} us (half the period)")
+        self.prewake_ns = prewake_ns
         self.deadline_ns = 0
         self.overruns = 0  # ticks that ended after the next deadline
         self.missed_deadlines = 0  # period boundaries skipped because of overruns
@@ -100,9 +115,13 @@ class PeriodicTimer:
     def wait(self) -> int:
         """Sleep until the current deadline; the wake-up latency (ns, actual - deadline),
         or -1 when interrupted by :meth:`stop`."""
-        if not self._sleeper.sleep_until(self.deadline_ns, self._stopping):
+        sleeper, deadline = self._sleeper, self.deadline_ns
+        if self.prewake_ns and not sleeper.sleep_until(deadline - self.prewake_ns,
+                                                       self._stopping):
             return -1
-        return time.monotonic_ns() - self.deadline_ns
+        if not sleeper.sleep_until(deadline, self._stopping):
+            return -1
+        return time.monotonic_ns() - deadline
 
     def finish(self, end_ns: int) -> int:
         """Tick ended at ``end_ns``: set the next deadline; returns the deadlines missed."""

@@ -140,6 +140,7 @@ class ExecutiveConfig:
     stats_path: str | None = None  # JSON summary at exit
     max_overrun_run: int = 25  # watchdog pings withheld beyond this many overruns in a row
     quiet: bool = False
+    prewake_us: int = 200  # firmware.rt.clock: wake this early, then sleep to the deadline
 
     def validate(self) -> None:
         sched.validate(self.rt)
@@ -150,6 +151,7 @@ class ExecutiveConfig:
             raise ConfigError(f"duration {self.duration_s} s must be > 0")
         if self.warmup_ticks < 0:
             raise ConfigError("warm-up ticks must be >= 0")
+        PeriodicTimer(self.rate_hz, self.prewake_us * 1000)  # range check
 
 
 class Executive:
@@ -163,7 +165,7 @@ class Executive:
         self.flight = flight
         self.escs = escs
         self.rt_status = rt_status
-        self.timer = PeriodicTimer(cfg.rate_hz)
+        self.timer = PeriodicTimer(cfg.rate_hz, cfg.prewake_us * 1000)
         self.stats = TimingStats(self.timer.period_ns)
         self.timing_div = Divider(cfg.rate_hz, cfg.timing_hz, phase=1)
         self.notifier = notifier or SdNotifier()
@@ -256,6 +258,7 @@ class Executive:
         d = self.stats.to_dict()
         d["rt"] = self.rt_status.summary()
         d["rt_degraded"] = self.rt_status.degraded
+        d["prewake_us"] = self.cfg.prewake_us
         d["minor_page_faults_in_loop"] = self.minflt
         d["watchdog_pings"] = self.notifier.sent
         counts = self.stats.latency.counts

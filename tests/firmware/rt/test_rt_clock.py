@@ -60,3 +60,20 @@ def test_clock_nanosleep_wakes_at_or_after_deadline() -> None:
 def test_deadline_in_the_past_returns_at_once() -> None:
     s = AbsoluteSleeper()
     assert s.sleep_until(time.monotonic_ns() - 1_000_000_000)
+
+
+def test_prewake_still_wakes_at_or_after_each_deadline() -> None:
+    t = PeriodicTimer(2000, prewake_ns=200_000)  # 0.5 ms period, wake 0.2 ms early first
+    t.start()
+    for _ in range(20):
+        deadline = t.deadline_ns
+        lat = t.wait()
+        assert lat >= 0 and time.monotonic_ns() >= deadline
+        t.finish(time.monotonic_ns())
+
+
+def test_prewake_of_more_than_half_the_period_is_refused() -> None:
+    with pytest.raises(ConfigError, match="pre-wake 1500 us out of range 0..1000 us"):
+        PeriodicTimer(500, prewake_ns=1_500_000)
+    with pytest.raises(ConfigError, match="pre-wake"):
+        PeriodicTimer(500, prewake_ns=-1)

@@ -82,6 +82,7 @@ def test_require_rt_makes_degraded_an_error_before_any_output(tmp_path) -> None:
     (("--priority", "100"), "rt priority 100 out of range"),
     (("--board", "/nonexistent/board.toml"), "board file /nonexistent/board.toml"),
     (("--rate", "0"), "loop rate 0 Hz"),
+    (("--prewake-us", "1500"), "pre-wake 1500 us out of range 0..1000 us"),
 ])
 def test_bad_config_one_line_exit_2_before_anything(tmp_path, args, message) -> None:  # type: ignore[no-untyped-def]
     r = run_mcr("rt", "--backend", "sil", "--duration", "0.3", "--shm-dir", str(tmp_path),
