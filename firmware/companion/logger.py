@@ -44,6 +44,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -57,6 +58,9 @@ from firmware.logs.mcap_format import MSG_HEAD
 from firmware.logs.mcap_writer import McapWriter
 from firmware.logs.protobuf import FlatCodec, encode
 from firmware.params import ParamTable
+
+if TYPE_CHECKING:
+    from typing_extensions import Buffer  # collections.abc.Buffer from Python 3.12
 
 BOARD_LOG_DIR = "/var/log/mcr"
 SIL_LOG_DIR = "logs"
@@ -330,18 +334,20 @@ class McapLogger:
             chunk += rec
             if k == tel:
                 if values[1 + _MODE_IDX] != self._last_mode:
-                    self._mode_change(t, values[1 + _MODE_IDX])  # type: ignore[arg-type]
+                    self._mode_change(t, values[1 + _MODE_IDX])
                 if pose_period and t - self._last_pose >= pose_period:
                     self._last_pose = t
-                    self._pose(t, *(values[1 + i] for i in _POSE_IDX))  # type: ignore[arg-type]
+                    self._pose(t, *(values[1 + i] for i in _POSE_IDX))
         self._now = t
 
     def _bulk_encoders(self, slot_size: int) -> dict[int, BulkKind]:
         out = {}
-        for k in self._fast:
+        for k, (_, _, args, _) in self._fast.items():
             try:
-                out[k] = BulkKind(SPECS[k].fmt, S.record_codec(k), int(self._fast[k][2][2]),
-                                  slot_size)  # type: ignore[arg-type, call-overload]
+                kind = Kind(k)
+                # a kind is in _fast only if it has a codec (see _register)
+                codec = cast(FlatCodec, S.record_codec(kind))
+                out[k] = BulkKind(SPECS[kind].fmt, codec, int(args[2]), slot_size)
             except ValueError:
                 pass  # a layout that is not a byte copy: the per-record struct path
         return out
@@ -393,12 +399,12 @@ class McapLogger:
             sel = order[bound[k] - counts[k]:bound[k]]
             recs = enc.gather(slots, sel)
             args = self._fast[k][2]
-            enc.encode_into(recs, args[3] + 1, merged, at[sel])  # type: ignore[operator]
-            args[3] = (args[3] + counts[k]) & 0xFFFFFFFF  # type: ignore[operator]
+            enc.encode_into(recs, args[3] + 1, merged, at[sel])
+            args[3] = (args[3] + counts[k]) & 0xFFFFFFFF
             done.append((enc, sel))
             if k == _TELEMETRY:
                 self._telemetry_actions(enc, recs, enc.timestamps(recs), sel, actions)
-        merged_view = memoryview(merged)
+        merged_view = memoryview(cast("Buffer", merged))  # numpy's stubs: no __buffer__ < 3.12
         stops = sorted(set(np.flatnonzero(lens == 0).tolist()).union(actions))
         cuts = (at[stops] + lens[stops]).tolist() if stops else []
         chunk = self._chunk
@@ -423,7 +429,9 @@ class McapLogger:
             extra[i] = len(chunk) - before
         chunk += merged_view[done_to:]
         del merged_view
-        self._tel_t = self._tel_mode = self._tel_pose = {}
+        self._tel_t = {}
+        self._tel_mode = {}
+        self._tel_pose = {}
         if not done:
             return
         incr = lens
@@ -762,10 +770,11 @@ assert _POSE_IDX == (*range(_POSE_IDX[0], _POSE_IDX[0] + 4), *range(_POSE_IDX[4]
 _GENERAL_KINDS = (Kind.EVENT, Kind.PARAM_SET)  # derived messages or filtering: on_record
 _HEAD_ARGS = 6  # MSG_HEAD: opcode, record length, channel, sequence, log_time, publish_time
 
-_RecordEncoder = tuple[Callable[..., tuple[object, ...]], Callable[..., bytes], list[object],
+_RecordEncoder = tuple[Callable[..., tuple[Any, ...]], Callable[..., bytes], list[Any],
                        Callable[[int], None]]
 """(unpack a raw record into (timestamp_ns, fields ...), pack the MCAP record, its argument
-list, append to the channel's message index)."""
+list, append to the channel's message index). The argument list mixes ints (header, the
+sequence counter at index 3), bytes (tags) and field values, hence ``Any``."""
 
 
 def _record_encoder(fmt: str, codec: FlatCodec, cid: int, w: McapWriter) -> _RecordEncoder:
@@ -779,7 +788,7 @@ def _record_encoder(fmt: str, codec: FlatCodec, cid: int, w: McapWriter) -> _Rec
     head = MSG_HEAD.format.lstrip("<")
     body = "".join(f"{len(t)}s{code}" for t, code in codec.layout)
     pack = struct.Struct(f"<{head}{body}").pack
-    args: list[object] = [5, 22 + codec.size, cid, 0, 0, 0] + [None] * (2 * len(codec.layout))
+    args: list[Any] = [5, 22 + codec.size, cid, 0, 0, 0] + [None] * (2 * len(codec.layout))
     args[_HEAD_ARGS::2] = [t for t, _ in codec.layout]
     # the record from its start: kind and sequence skipped, (timestamp_ns, fields ...)
     unpack = struct.Struct("<4xq" + fmt).unpack_from
@@ -791,14 +800,14 @@ def _record_handler(enc: _RecordEncoder, w: McapWriter) -> Callable[[int, tuple[
                                                                      None]:
     """``on_record``'s handler of a kind with a precompiled encoder (same channel state)."""
     _, pack, args, ap = enc
-    chunk = w.message_sink(int(args[2]))[0]  # type: ignore[call-overload]
+    chunk = w.message_sink(int(args[2]))[0]
     extend = chunk.extend
 
     def handle(t: int, values: tuple[object, ...]) -> None:
         args[_HEAD_ARGS + 1::2] = values  # ValueError for a wrong field count
         args[4] = args[5] = t
         seq = args[3]
-        args[3] = (seq + 1) & 0xFFFFFFFF  # type: ignore[operator]
+        args[3] = (seq + 1) & 0xFFFFFFFF
         try:
             rec = pack(*args)
         except struct.error:

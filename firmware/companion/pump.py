@@ -16,6 +16,7 @@ import struct
 import sys
 from collections.abc import Sequence
 from time import process_time_ns
+from typing import cast
 
 from firmware.bridge.records import SPECS, Kind
 from firmware.bridge.ring import RingReader, RingWriter
@@ -126,11 +127,11 @@ class Pump:
                 fields = st.unpack_from(data, off)
                 values = fields[3:]
                 ts = fields[2]
-                for s in targets:
+                for svc in targets:
                     try:
-                        s.on_record(kind, ts, values)
+                        svc.on_record(kind, ts, values)
                     except Exception as exc:  # noqa: BLE001 - isolate services
-                        self._failed(s, "on_record", exc)
+                        self._failed(svc, "on_record", exc)
                 if self._dead:
                     self._prune()
                     batch, per_kind = self._routes()
@@ -146,7 +147,7 @@ class Pump:
             per_kind: dict[int, list[Service]] = {}
             for s in self.services:
                 if callable(getattr(s, "on_batch", None)):
-                    batch.append(s)  # type: ignore[arg-type]
+                    batch.append(cast(BatchService, s))  # it has on_batch (checked above)
                     continue
                 wanted = getattr(s, "kinds", None)
                 for k in _DECODERS:

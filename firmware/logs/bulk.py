@@ -18,8 +18,10 @@ slot: a 4-byte sequence word, then the record), so a batch of runs copied from t
 from __future__ import annotations
 
 import struct
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from firmware.bridge.records import HEADER_FMT
 from firmware.logs.mcap_format import MSG_HEAD
@@ -61,7 +63,7 @@ class BulkKind:
         pos = SEQ_WORD + _HEAD
         fields: list[tuple[int, str]] = []  # (slot offset, dtype) of each field
         # (slot offset, message offset, count, slot dtype, message dtype, message stride)
-        runs: list[list[object]] = []
+        runs: list[tuple[int, int, int, np.dtype[Any], np.dtype[Any], int]] = []
         for code, (tag, pcode) in zip(codes, codec.layout, strict=True):
             if (code, pcode) not in _WIDEN_OK:
                 raise ValueError(f"record code {code!r} -> protobuf {pcode!r} is not a copy")
@@ -71,11 +73,11 @@ class BulkKind:
             stride = len(tag) + dst.itemsize
             last = runs[-1] if runs else None
             if (last is not None and last[3] == src and last[4] == dst and last[5] == stride
-                    and pos == last[0] + last[2] * src.itemsize  # type: ignore[operator]
-                    and len(template) == last[1] + last[2] * stride):  # type: ignore[operator]
-                last[2] += 1  # type: ignore[operator]
+                    and pos == last[0] + last[2] * src.itemsize
+                    and len(template) == last[1] + last[2] * stride):
+                runs[-1] = (last[0], last[1], last[2] + 1, last[3], last[4], last[5])
             else:
-                runs.append([pos, len(template), 1, src, dst, stride])
+                runs.append((pos, len(template), 1, src, dst, stride))
             pos += src.itemsize
             template += bytes(dst.itemsize)
         if pos > slot_size:
@@ -84,7 +86,7 @@ class BulkKind:
         self.size = len(template)
         """Bytes of one encoded MCAP Message record."""
         self.slot_size = slot_size
-        self._runs = [tuple(r) for r in runs]
+        self._runs = runs
         self._template_bytes = bytes(template)
         self._ts_at = SEQ_WORD + _TS_AT
         self._fields = fields
@@ -129,7 +131,7 @@ class BulkKind:
         size = self.size
         total = len(out)
 
-        def rows(dtype: str | np.dtype, count: int, stride: int) -> np.ndarray:
+        def rows(dtype: npt.DTypeLike, count: int, stride: int) -> np.ndarray:
             item = np.dtype(dtype).itemsize
             return np.ndarray((total - (count - 1) * stride - item + 1, count), dtype, out,
                               0, (1, stride))

@@ -360,9 +360,9 @@ class McapWriter:
         for cid, idx in used:
             if not _LITTLE:
                 idx.byteswap()
-            pairs = idx.tobytes()
+            raw = idx.tobytes()
             index_records.append((cid, fmt.record(
-                Op.MESSAGE_INDEX, fmt.U16.pack(cid) + fmt.U32.pack(len(pairs)) + pairs)))
+                Op.MESSAGE_INDEX, fmt.U16.pack(cid) + fmt.U32.pack(len(raw)) + raw)))
             counts[cid] = len(idx) // 2
             del idx[:]
         self._backlog.append(_Chunk(rec, index_records, start, end,

@@ -7,7 +7,7 @@ broadcasts ``uavcan.equipment.esc.Status`` (14 bytes: always a 3-frame transfer 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from hal.drivers.dronecan_esc import (
     PRIORITY_MEDIUM,
@@ -51,7 +51,8 @@ class EmulatedCanEsc:
             if out is False:
                 self.dropped += 1
             elif out is not None:
-                cmd = decode_raw_command(out)
+                # push returns a payload, None or False (never True; it is annotated bool)
+                cmd = decode_raw_command(cast(bytes, out))
                 self.commands.append(cmd)
                 if self.esc_index < len(cmd):
                     self.last_cmd = cmd[self.esc_index]
