@@ -141,6 +141,8 @@ class Estimator:
         self.boot_cal = int(p("CAL_GYRO_BOOT")) != 0
         self.baro_p0 = p("BARO_P0")
         self.pos_noise_min = p("POS_NOISE_MIN")
+        self._vel_fuse = int(p("POS_VEL_FUSE")) != 0
+        self._vel_var = p("POS_VEL_NOISE") ** 2
         self._p = p
 
     def apply_params(self) -> None:
@@ -526,6 +528,11 @@ class Estimator:
             d = fix.down_m
             was_aligned = h.aligned
             ratio = h.fuse_position(fix.timestamp_ns, fix.north_m, fix.east_m, std)
+            vel_n = fix.vel_north_m_s
+            if vel_n == vel_n and was_aligned and self._vel_fuse:  # NaN: no velocity
+                if h.fuse_velocity(fix.timestamp_ns, vel_n, fix.vel_east_m_s,
+                                   self._vel_var) > 1.0:
+                    self._pos_bad_cycle = True
             if ratio > 1.0:
                 self._pos_bad_cycle = True
                 return

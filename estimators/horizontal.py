@@ -18,6 +18,11 @@ time delayed measurements in a discrete-time Kalman filter", CDC 1998, sec. 3). 
 newer than the validity time receive the same correction, so a later fix is compared with
 corrected history.
 
+A fix may also carry a NED velocity (GPS Doppler; NaN when absent): :meth:`fuse_velocity`
+updates against the same buffered state with ``H = [0, 1]`` and carries the correction to the
+present the same way (``u = Phi(D) P_m H^T = [c01 + D c11, c11]``, ``x += u nu / S``,
+``P -= u u^T / S``).
+
 The buffer also keeps the vertical filter's down position so that the fix's down component
 is compared with the altitude estimate of the same instant.
 """
@@ -57,6 +62,8 @@ class HorizontalKf:
         self.ratio = 0.0
         self.rejected = 0
         self.too_old = 0
+        self.vel_ratio = 0.0
+        self.vel_rejected = 0
         # Down position/velocity at the last fix's validity time (for the vertical filter).
         self.d_at_fix = 0.0
 
@@ -224,6 +231,100 @@ class HorizontalKf:
             self.pe = pe_i + ve_i * D
             self.ve = ve_i
         # Guard against round-off making the covariance indefinite.
+        if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
+            p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
+            p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
+        self.p00 = p00
+        self.p01 = p01
+        self.p11 = p11
+        return ratio
+
+    def fuse_velocity(self, t_valid_ns: int, vel_n: float, vel_e: float, var: float) -> float:
+        """Fuse a north/east velocity (m/s) valid at t_valid_ns with variance var ((m/s)^2).
+
+        Returns the test ratio (> 1: rejected and counted in ``vel_rejected``); inf without
+        fusing when the filter is not aligned or the time is not in the buffer (the position
+        of the same fix counts that).
+        """
+        if not self.aligned or t_valid_ns < self._last_valid_ns:
+            return math.inf
+        if self.now_ns - t_valid_ns > self.max_delay_ns:
+            return math.inf
+        i = self._find(t_valid_ns)
+        if i < 0:
+            return math.inf
+        ring = self._ring
+        e = ring[i]
+        dt_s = (t_valid_ns - e[0]) * 1e-9
+        vn_m = e[2]
+        ve_m = e[4]
+        q = self.sa2
+        qd = q * dt_s
+        c00 = e[7] + dt_s * (2.0 * e[8] + dt_s * e[9] + qd * dt_s * (1.0 / 3.0))
+        c01 = e[8] + dt_s * e[9] + 0.5 * qd * dt_s
+        c11 = e[9] + qd
+        S = c11 + var
+        inn_n = vel_n - vn_m
+        inn_e = vel_e - ve_m
+        ratio = (inn_n * inn_n + inn_e * inn_e) / (2.0 * self.gate2 * S)
+        self.vel_ratio = ratio
+        if not ratio <= 1.0:  # also a NaN component
+            self.vel_rejected += 1
+            return ratio
+        iS = 1.0 / S
+        k0 = c01 * iS
+        k1 = c11 * iS
+        # The entry becomes the posterior at the validity time (see fuse_position).
+        e[0] = t_valid_ns
+        e[1] = e[1] + e[2] * dt_s + k0 * inn_n
+        e[2] = vn_m + k1 * inn_n
+        e[3] = e[3] + e[4] * dt_s + k0 * inn_e
+        e[4] = ve_m + k1 * inn_e
+        e[5] = e[5] + e[6] * dt_s
+        e[7] = c00 - c01 * k0
+        e[8] = c01 - c01 * k1
+        e[9] = c11 - c11 * k1
+        self._last_valid_ns = t_valid_ns
+        kvn = k1 * inn_n
+        kve = k1 * inn_e
+        dk = c11 * k1  # c11^2 / S
+        j = i
+        head = self._head
+        n = self._n
+        while j != head:
+            j += 1
+            if j == n:
+                j = 0
+            e = ring[j]
+            D = (e[0] - t_valid_ns) * 1e-9
+            u0 = c01 + D * c11
+            kp = u0 * iS
+            e[1] += kp * inn_n
+            e[2] += kvn
+            e[3] += kp * inn_e
+            e[4] += kve
+            e[7] -= u0 * u0 * iS
+            e[8] -= u0 * k1
+            e[9] -= dk
+        D = (self.now_ns - t_valid_ns) * 1e-9
+        if D < 0.0:
+            D = 0.0
+        if i != head:
+            u0 = c01 + D * c11
+            kp = u0 * iS
+            self.pn += kp * inn_n
+            self.vn += kvn
+            self.pe += kp * inn_e
+            self.ve += kve
+            p00 = self.p00 - u0 * u0 * iS
+            p01 = self.p01 - u0 * k1
+            p11 = self.p11 - dk
+        else:
+            _, pn_i, vn_i, pe_i, ve_i, _, _, p00, p01, p11 = e
+            self.pn = pn_i + vn_i * D
+            self.vn = vn_i
+            self.pe = pe_i + ve_i * D
+            self.ve = ve_i
         if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
             p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
             p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)

@@ -23,6 +23,8 @@ Default noise figures and their sources:
   ignored.
 * Magnetometer: AK8963 datasheet 0.15 uT/LSB, noise ~0.4 uT = 0.004 G; EKF_MAG_NOISE adds
   calibration residual and motor-current disturbance (0.01 G).
+* Fix velocity (POS_VEL_NOISE): u-blox M8 data sheet 0.05 m/s (50 %); 0.1 m/s covers the
+  receiver's own filtering lag in manoeuvres. Gated with POS_GATE like the position.
 * Barometer: MS5611-01BA03 at OSR 4096, 0.012 mbar RMS = 1.2 Pa = 0.10 m; prop-wash and
   turbulence near hover add ~0.3 m (BARO_NOISE default 0.4 m).
 """
@@ -84,6 +86,10 @@ PARAMS: tuple[ParamDef, ...] = (
     _f("POS_NOISE_MIN", 0.003, 1.0e-4, 100.0, "m", "floor on the fix's reported std"),
     _f("POS_GATE", 5.0, 1.0, 50.0, "SD", "position fix innovation gate"),
     _f("HKF_ACC_NOISE", 0.5, 0.001, 20.0, "m/s^2/rtHz", "horizontal accel noise density"),
+    # the fix's NED velocity (GPS Doppler; a mocap fix has none): u-blox M8 0.05 m/s (50 %)
+    # in the open, twice that for multipath and the vehicle's own motion within a fix epoch
+    _f("POS_VEL_NOISE", 0.1, 0.001, 10.0, "m/s", "fix velocity noise (north/east)"),
+    _i("POS_VEL_FUSE", 1, 0, 1, "", "fuse the fix's velocity when it has one"),
     _f("POS_DELAY_MAX", 0.5, 0.0, 2.0, "s", "fixes older than this are rejected"),
     _f("POS_TIMEOUT", 0.5, 0.01, 10.0, "s", "position invalid without a fix this long"),
     # --- health ---

@@ -91,7 +91,7 @@ class Flight:
             imu=ImuSpec(rate_hz=float(rate), noise=noise),
             mag=MagSpec(noise=noise),
             baro=BaroSpec(noise=noise),
-            position=PositionSpec(noise=noise),
+            position=PositionSpec.for_mode(scenario.position_fix, noise),
             ground=scenario.ground,
             sensor_effects=scenario.sensor_effects,
         )

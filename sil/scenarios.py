@@ -49,6 +49,8 @@ class Scenario:
     # SIL realism switches of sil/sensor_effects.py (vibration, bias_drift,
     # mag_motor_current, baro_noise, baro_prop_wash)
     sensor_effects: tuple[tuple[str, bool], ...] = ()
+    # position source: "mocap" (motion-capture-like) or "gps" (sil/sensors.py PositionSpec.gps)
+    position_fix: str = "mocap"
     # parameter values the scenario's vehicle flies with (e.g. its calibration results)
     params: tuple[tuple[str, float], ...] = ()
     extra: dict[str, object] = field(default_factory=dict)
@@ -94,6 +96,17 @@ SCENARIOS: dict[str, Scenario] = {
         # the simulated coefficients (sil/sensor_effects.py MAG_CURRENT_GAUSS_PER_A)
         params=(("CAL_MAG_MOT_X", 0.0038), ("CAL_MAG_MOT_Y", -0.0021),
                 ("CAL_MAG_MOT_Z", 0.0057)),
+    ),
+    "hover-gps": Scenario(
+        name="hover-gps",
+        description="hover-recovery with a GPS-like fix (u-blox M8 class: 5 Hz, ~1 m "
+                    "wandering error, 2 m vertical, Doppler velocity, 120 ms latency) instead "
+                    "of motion capture; attitude criteria as hover-recovery, altitude within "
+                    "1 m (the fix's vertical error moves the altitude reference)",
+        default_duration_s=15.0,
+        roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
+        position_fix="gps",
+        altitude_tol_m=1.0,
     ),
     "hover": Scenario(
         name="hover",

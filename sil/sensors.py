@@ -11,8 +11,10 @@ Figures are those of the chips the board carries:
   density * sqrt(rate / 2); bias random walk as a Gaussian walk per sample.
 * Magnetometer, AK8963 (datasheet: 0.15 uT/LSB at 16 bit = 0.0015 G), 100 Hz, noise 0.004 G.
 * Barometer, MS5611-01BA03: OSR 4096 resolution 0.012 mbar (1.2 Pa RMS), ~50 Hz for D1+D2.
-* Position fix: motion-capture-like by default (100 Hz, 3 mm, 10 ms latency), GPS-like
-  selectable (5 Hz, 0.5 m, 100 ms).
+* Position fix: motion-capture-like by default (100 Hz, 3 mm, 10 ms latency, no velocity), or
+  GPS-like (:meth:`PositionSpec.gps`, u-blox M8 class, see there): 5 Hz, horizontal error
+  ~1 m (slow Gauss-Markov part + white part), vertical twice that, Doppler velocity
+  0.08 m/s, 120 ms latency.
 
 All randomness comes from one ``random.Random`` per sensor seeded from the scenario seed,
 so a seed gives bit-identical samples.
@@ -72,10 +74,45 @@ class BaroSpec:
 
 @dataclass(frozen=True, slots=True)
 class PositionSpec:
+    """Position fix. The defaults are the motion-capture-like fix (white noise ``noise_m`` on
+    each NED axis, no velocity); ``mode="gps"`` (see :meth:`gps`) adds a first-order
+    Gauss-Markov error per axis (std ``drift_m`` north/east, ``drift_down_m`` down, time
+    constant ``drift_tau_s``), white noise ``noise_down_m`` down and a NED velocity with white
+    noise ``vel_noise_m_s``."""
+
     rate_hz: float = 100.0
-    noise_m: float = 0.003
+    noise_m: float = 0.003  # white, per horizontal axis (and down in mocap mode), m
     latency_s: float = 0.010
     noise: bool = True
+    mode: str = "mocap"  # "mocap" or "gps"
+    drift_m: float = 0.0  # Gauss-Markov std, north and east, m (gps)
+    drift_down_m: float = 0.0  # Gauss-Markov std, down, m (gps)
+    drift_tau_s: float = 30.0  # Gauss-Markov time constant, s (gps)
+    noise_down_m: float = 0.0  # white, down, m (gps)
+    vel_noise_m_s: float = 0.0  # white, per NED velocity axis, m/s (gps)
+
+    @classmethod
+    def for_mode(cls, mode: str, noise: bool = True) -> PositionSpec:
+        """The default fix of a scenario's ``position_fix`` mode ("mocap" or "gps")."""
+        if mode == "gps":
+            return cls.gps(noise)
+        if mode == "mocap":
+            return cls(noise=noise)
+        raise ValueError(f"unknown position fix mode {mode!r} (mocap, gps)")
+
+    @classmethod
+    def gps(cls, noise: bool = True) -> PositionSpec:
+        """A u-blox M8-class receiver (NEO-M8 data sheet UBX-15031086: horizontal accuracy
+        2.5 m CEP over long periods, velocity accuracy 0.05 m/s (50 %), navigation rate up
+        to 10 Hz with two constellations, 5 Hz the usual autopilot setting). The CEP is
+        mostly a slowly wandering error (atmosphere, multipath; correlation times of tens of
+        seconds to minutes): here 1.0 m per axis with tau = 30 s plus 0.2 m white; vertical
+        about twice the horizontal (2.0 m + 0.4 m); velocity 0.08 m/s per axis. Latency:
+        the measurement-to-output delay of such receivers is ~100-150 ms (PX4 EKF2_GPS_DELAY
+        default 110 ms): 120 ms."""
+        return cls(rate_hz=5.0, noise_m=0.2, latency_s=0.120, noise=noise, mode="gps",
+                   drift_m=1.0, drift_down_m=2.0, drift_tau_s=30.0, noise_down_m=0.4,
+                   vel_noise_m_s=0.08)
 
 
 class NormalStream:
@@ -268,6 +305,8 @@ class PositionModel:
     """Position fix (motion capture or GPS-like): noise and transport latency."""
 
     def __init__(self, spec: PositionSpec, model: McrDynamics, seed: int) -> None:
+        if spec.mode not in ("mocap", "gps"):
+            raise ValueError(f"unknown position fix mode {spec.mode!r} (mocap, gps)")
         self.spec = spec
         self.model = model
         self.rng = random.Random(seed * 7919 + 4)
@@ -275,10 +314,24 @@ class PositionModel:
         self.latency_ns = int(round(spec.latency_s * 1e9))
         self._pending: deque[PositionSample] = deque()  # in flight, oldest first (sim side)
         self.latest: PositionSample | None = None
+        self._gps = spec.mode == "gps"
+        if self._gps:
+            on = spec.noise
+            # Gauss-Markov x' = a x + sqrt(1 - a^2) sigma w per sample keeps std sigma.
+            a = math.exp(-1.0 / (spec.rate_hz * spec.drift_tau_s))
+            self._gm_a = a
+            self._gm_b = math.sqrt(1.0 - a * a)
+            g = self.rng.gauss
+            self.drift = [g(0.0, spec.drift_m), g(0.0, spec.drift_m),
+                          g(0.0, spec.drift_down_m)] if on else [0.0, 0.0, 0.0]
+            self.std_m = math.hypot(spec.drift_m, spec.noise_m)
 
     def measure(self, t_ns: int) -> None:
         m, s = self.model, self.spec
         n, e, d = m.pn, m.pe, m.pd
+        if self._gps:
+            self._measure_gps(t_ns, n, e, d)
+            return
         if s.noise:
             g, sd = self.rng.gauss, s.noise_m
             n += g(0.0, sd)
@@ -286,6 +339,30 @@ class PositionModel:
             d += g(0.0, sd)
         self._pending.append(
             PositionSample(t_ns, t_ns + self.latency_ns, self.device_id, n, e, d, s.noise_m)
+        )
+
+    def _measure_gps(self, t_ns: int, n: float, e: float, d: float) -> None:
+        m, s = self.model, self.spec
+        vn, ve, vd = m.vn, m.ve, m.vd
+        if s.noise:
+            g = self.rng.gauss
+            dr = self.drift
+            a, b = self._gm_a, self._gm_b
+            hs, ds = b * s.drift_m, b * s.drift_down_m
+            x0 = a * dr[0] + hs * g(0.0, 1.0)
+            x1 = a * dr[1] + hs * g(0.0, 1.0)
+            x2 = a * dr[2] + ds * g(0.0, 1.0)
+            dr[0], dr[1], dr[2] = x0, x1, x2
+            w, wd, sv = s.noise_m, s.noise_down_m, s.vel_noise_m_s
+            n += x0 + g(0.0, w)
+            e += x1 + g(0.0, w)
+            d += x2 + g(0.0, wd)
+            vn += g(0.0, sv)
+            ve += g(0.0, sv)
+            vd += g(0.0, sv)
+        self._pending.append(
+            PositionSample(t_ns, t_ns + self.latency_ns, self.device_id, n, e, d, self.std_m,
+                           vn, ve, vd)
         )
 
     def deliver(self, now_ns: int) -> PositionSample | None:

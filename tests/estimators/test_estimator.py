@@ -226,3 +226,81 @@ def test_no_net_allocation_per_tick():
     after = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
     assert after - before < 2048  # bytes over 2000 IMU ticks: nothing accumulates
+
+
+def _gps_run(est, vel, seconds=3.0, outlier_at=None):
+    """Still vehicle with 5 Hz fixes 120 ms late; ``vel(k)`` the fix's NED velocity."""
+    st = EstimatorState()
+    k = 0
+    for kind, s in still_stream(0.0, 0.0, 0.0, seconds):
+        if kind == "imu":
+            est.update_imu(s)
+            n = s.timestamp_ns // STEP_NS
+            if n % 100 == 60:  # every 200 ms, valid 120 ms before
+                vn, ve, vd = (50.0, 0.0, 0.0) if k == outlier_at else vel(k)
+                est.update_position(PositionSample(s.timestamp_ns - 120_000_000,
+                                                   s.timestamp_ns, 4, 1.0, 2.0, -0.5, 1.0,
+                                                   vn, ve, vd))
+                k += 1
+        elif kind == "mag":
+            est.update_mag(s)
+        else:
+            est.update_baro(s)
+    est.output(st)
+    return st
+
+
+def test_fix_velocity_nan_skipped_fused_when_present_outlier_gated():
+    nan_v = _est()
+    st_nan = _gps_run(nan_v, lambda k: (NAN, NAN, NAN))
+    off = _est(POS_VEL_FUSE=0)
+    st_off = _gps_run(off, lambda k: (0.3, 0.0, 0.0))
+    # a NaN velocity is skipped: the same as not fusing a velocity at all
+    assert (st_nan.pos_n_m, st_nan.vel_n_m_s, st_nan.vel_e_m_s) == (
+        st_off.pos_n_m, st_off.vel_n_m_s, st_off.vel_e_m_s)
+    assert nan_v.horiz.vel_ratio == 0.0 and nan_v.horiz.vel_rejected == 0
+    # present: the velocity estimate follows it (a still IMU, a fix claiming 0.3 m/s north)
+    on = _est()
+    st_on = _gps_run(on, lambda k: (0.3, 0.0, 0.0))
+    assert abs(st_on.vel_n_m_s - st_off.vel_n_m_s) > 0.1
+    # a huge outlier is gated and counted, the estimate unharmed and still valid
+    ref = _est()
+    st_ref = _gps_run(ref, lambda k: (0.0, 0.0, 0.0))
+    bad = _est()
+    st_bad = _gps_run(bad, lambda k: (0.0, 0.0, 0.0), outlier_at=10)
+    assert bad.horiz.vel_rejected == 1 and ref.horiz.vel_rejected == 0
+    assert abs(st_bad.vel_n_m_s) < 0.05 and abs(st_ref.vel_n_m_s) < 0.05
+    assert st_bad.position_valid
+
+
+def test_no_net_allocation_per_tick_with_gps_fixes():
+    """As test_no_net_allocation_per_tick, with 5 Hz fixes carrying a velocity."""
+    import tracemalloc
+
+    est = _est()
+    samples = []
+    for kind, s in still_stream(0.1, 0.0, 0.3, 12.0):
+        samples.append((kind, s))
+        if kind == "imu" and (s.timestamp_ns // STEP_NS) % 100 == 60:
+            samples.append(("pos", PositionSample(s.timestamp_ns - 120_000_000, s.timestamp_ns,
+                                                  4, 0.1, 0.2, 0.0, 1.0, 0.01, -0.02, 0.0)))
+    st = EstimatorState()
+    calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro,
+             "pos": est.update_position}
+    third = len(samples) // 3
+    for kind, s in samples[:third]:
+        calls[kind](s)
+        est.output(st)
+    est.set_armed(True)
+    tracemalloc.start()
+    for kind, s in samples[third:2 * third]:
+        calls[kind](s)
+        est.output(st)
+    before = tracemalloc.get_traced_memory()[0]
+    for kind, s in samples[2 * third:]:
+        calls[kind](s)
+        est.output(st)
+    after = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert est.horiz.vel_ratio > 0.0  # velocities were fused
+    assert after - before < 2048

@@ -1,6 +1,8 @@
 import math
 import random
 
+import pytest
+
 from estimators.horizontal import HorizontalKf
 
 STEP = 10_000_000  # 100 Hz filter cycle, ns
@@ -105,3 +107,85 @@ def test_several_fixes_between_two_buffer_entries_stay_consistent():
             assert f.p00 > 0.0 and f.p11 > 0.0 and f.p01 * f.p01 < f.p00 * f.p11
     assert f.rejected == 0
     assert abs(f.pn) < 0.01
+
+
+def test_delayed_velocity_update_equals_update_at_validity_time():
+    """As for the position: a velocity fused D late through the state buffer gives the same
+    present state and covariance as fused on time (after a position fix at the same time)."""
+    on_time, late = HorizontalKf(), HorizontalKf()
+    for f in (on_time, late):
+        f.fuse_position(0, 0.0, 0.0, 0.5)  # align
+    fix_at, delay = 20, 12
+    for k in range(1, 45):
+        t = k * STEP
+        a = 0.3 * math.sin(0.1 * k)
+        for f in (on_time, late):
+            f.predict(a, -a, 0.01)
+            f.record(t, 0.0, 0.0)
+        if k == fix_at:
+            on_time.fuse_position(t, 0.05, -0.02, 0.5)
+            on_time.fuse_velocity(t, 0.3, -0.1, 0.01)
+        if k == fix_at + delay:
+            late.fuse_position(fix_at * STEP, 0.05, -0.02, 0.5)
+            late.fuse_velocity(fix_at * STEP, 0.3, -0.1, 0.01)
+    assert on_time.vn > 0.05  # the velocity was fused (the prior was ~0)
+    for name in ("pn", "vn", "pe", "ve", "p00", "p01", "p11"):
+        assert abs(getattr(on_time, name) - getattr(late, name)) < 1e-12, name
+
+
+def _vel(t: float) -> float:
+    return (2.0 / 1.5) * math.sin(1.5 * t)
+
+
+def _gps_track(with_velocity: bool, seed: int = 3) -> tuple[float, float]:
+    """GPS-like fixes (5 Hz, 120 ms late, position 1 m, velocity 0.08 m/s) of the sinusoidal
+    north motion, accelerometer with a 0.1 m/s^2 bias (a 0.6 deg tilt error) and noise.
+    Returns (velocity RMS error m/s, position RMS error m) after the first 5 s."""
+    rng = random.Random(seed)
+    f = HorizontalKf(acc_noise=0.5)
+    pending = []
+    ev = ep = 0.0
+    n = 0
+    for k in range(6000):  # 60 s at 100 Hz
+        t_ns = k * STEP
+        t = k * 0.01
+        f.predict(_accel(t - 0.005) + 0.1 + rng.gauss(0.0, 0.05), 0.0, 0.01)
+        f.record(t_ns, 0.0, 0.0)
+        if k % 20 == 0:
+            pending.append((t_ns, _pos(t) + rng.gauss(0.0, 1.0), _vel(t) + rng.gauss(0.0, 0.08)))
+        if pending and pending[0][0] + 120_000_000 <= t_ns:
+            t_valid, z, v = pending.pop(0)
+            f.fuse_position(t_valid, z, 0.0, 1.0)
+            if with_velocity:
+                f.fuse_velocity(t_valid, v, 0.0, 0.1 ** 2)
+        if t > 5.0:
+            ev += (f.vn - _vel(t)) ** 2
+            ep += (f.pn - _pos(t)) ** 2
+            n += 1
+    return math.sqrt(ev / n), math.sqrt(ep / n)
+
+
+def test_gps_velocity_fusion_reduces_velocity_and_position_error():
+    ev_pos_only, ep_pos_only = _gps_track(False)
+    ev_vel, ep_vel = _gps_track(True)
+    assert ev_vel < 0.1  # about the fix's velocity noise (0.08 m/s); position only: ~0.3
+    assert ev_vel < 0.35 * ev_pos_only
+    assert ep_vel < ep_pos_only
+
+
+def test_velocity_outlier_gated_and_counted_nan_rejected():
+    f = HorizontalKf()
+    f.fuse_position(0, 0.0, 0.0, 1.0)
+    for k in range(1, 30):
+        f.predict(0.0, 0.0, 0.01)
+        f.record(k * STEP, 0.0, 0.0)
+    t = 20 * STEP
+    before = (f.pn, f.vn, f.pe, f.ve, f.p00, f.p01, f.p11)
+    assert f.fuse_velocity(t, 80.0, 0.0, 0.01) > 1.0
+    assert f.vel_rejected == 1
+    assert f.fuse_velocity(t, 0.0, float("nan"), 0.01) == pytest.approx(float("nan"),
+                                                                       nan_ok=True)
+    assert f.vel_rejected == 2
+    assert (f.pn, f.vn, f.pe, f.ve, f.p00, f.p01, f.p11) == before
+    assert f.fuse_velocity(t, 0.3, 0.0, 0.01) <= 1.0
+    assert f.vel_rejected == 2 and f.vn > 0.1
