@@ -9,6 +9,11 @@ magnetometer and its gyro bias, arms, and spins the rotors up. Pass: |roll|, |pi
 |yaw| within 1 deg and their rates within 5 deg/s by t = 5 s after release and from then
 on, and altitude within 0.1 m of the set altitude from then on.
 
+``hover-gps`` flies the same manoeuvre with the GPS-like fix of sil/sensors.py
+(``PositionSpec.gps``) instead of motion capture: attitude criteria as hover-recovery, the
+altitude criterion loosened to 2 m (the fix's vertical error, ~2 m, reaches the altitude
+through the vertical filter's baro-bias state).
+
 ``ground-idle`` starts the MCR disarmed and level on the ground (rigid ground contact:
 it rests, takes off and lands without bouncing or sinking) for a ground station to arm,
 take off, move and land it (real-time SIL). ``takeoff-land`` scripts the same: arm,
@@ -102,11 +107,12 @@ SCENARIOS: dict[str, Scenario] = {
         description="hover-recovery with a GPS-like fix (u-blox M8 class: 5 Hz, ~1 m "
                     "wandering error, 2 m vertical, Doppler velocity, 120 ms latency) instead "
                     "of motion capture; attitude criteria as hover-recovery, altitude within "
-                    "1 m (the fix's vertical error moves the altitude reference)",
+                    "2 m (the fix's 2 m vertical error moves the altitude through the baro "
+                    "bias state)",
         default_duration_s=15.0,
         roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
         position_fix="gps",
-        altitude_tol_m=1.0,
+        altitude_tol_m=2.0,
     ),
     "hover": Scenario(
         name="hover",

@@ -151,3 +151,12 @@ def test_position_fix_mode_is_checked():
         PositionSpec.for_mode("lidar")
     with pytest.raises(ValueError, match="position fix mode"):
         PositionModel(PositionSpec(mode="lidar"), _still_model(), 0)
+
+
+def test_scenarios_select_their_position_fix():
+    from sil.runner import Flight
+    from sil.scenarios import get_scenario
+    from sil.sensors import PositionSpec
+
+    assert Flight(get_scenario("hover-gps")).backend.pos_model.spec == PositionSpec.gps()
+    assert Flight(get_scenario("hover-recovery")).backend.pos_model.spec == PositionSpec()
