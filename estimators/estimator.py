@@ -530,8 +530,8 @@ class Estimator:
             ratio = h.fuse_position(fix.timestamp_ns, fix.north_m, fix.east_m, std)
             vel_n = fix.vel_north_m_s
             if vel_n == vel_n and was_aligned and self._vel_fuse:  # NaN: no velocity
-                if h.fuse_velocity(fix.timestamp_ns, vel_n, fix.vel_east_m_s,
-                                   self._vel_var) > 1.0:
+                vr = h.fuse_velocity(fix.timestamp_ns, vel_n, fix.vel_east_m_s, self._vel_var)
+                if not vr <= 1.0:  # gated (also a NaN east component)
                     self._pos_bad_cycle = True
             if ratio > 1.0:
                 self._pos_bad_cycle = True

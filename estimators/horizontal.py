@@ -242,17 +242,17 @@ class HorizontalKf:
     def fuse_velocity(self, t_valid_ns: int, vel_n: float, vel_e: float, var: float) -> float:
         """Fuse a north/east velocity (m/s) valid at t_valid_ns with variance var ((m/s)^2).
 
-        Returns the test ratio (> 1: rejected and counted in ``vel_rejected``); inf without
-        fusing when the filter is not aligned or the time is not in the buffer (the position
-        of the same fix counts that).
+        Returns the test ratio (> 1 or NaN: rejected and counted in ``vel_rejected``), or -1
+        without fusing when the filter is not aligned or the time is not in the buffer (just
+        realigned, or too old: the position of the same fix counts that).
         """
         if not self.aligned or t_valid_ns < self._last_valid_ns:
-            return math.inf
+            return -1.0
         if self.now_ns - t_valid_ns > self.max_delay_ns:
-            return math.inf
+            return -1.0
         i = self._find(t_valid_ns)
         if i < 0:
-            return math.inf
+            return -1.0
         ring = self._ring
         e = ring[i]
         dt_s = (t_valid_ns - e[0]) * 1e-9

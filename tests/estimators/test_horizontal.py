@@ -189,3 +189,15 @@ def test_velocity_outlier_gated_and_counted_nan_rejected():
     assert (f.pn, f.vn, f.pe, f.ve, f.p00, f.p01, f.p11) == before
     assert f.fuse_velocity(t, 0.3, 0.0, 0.01) <= 1.0
     assert f.vel_rejected == 2 and f.vn > 0.1
+
+
+def test_velocity_not_fused_before_alignment_or_outside_the_buffer():
+    f = HorizontalKf(max_delay_s=0.2)
+    assert f.fuse_velocity(0, 0.3, 0.0, 0.01) == -1.0  # not aligned
+    f.fuse_position(0, 0.0, 0.0, 1.0)
+    for k in range(1, 40):
+        f.predict(0.0, 0.0, 0.01)
+        f.record(k * STEP, 0.0, 0.0)
+    vn = f.vn
+    assert f.fuse_velocity(5 * STEP, 0.3, 0.0, 0.01) == -1.0  # 0.34 s old > 0.2 s
+    assert f.vn == vn and f.vel_rejected == 0
