@@ -108,7 +108,8 @@ SCENARIOS: dict[str, Scenario] = {
                     "wandering error, 2 m vertical, Doppler velocity, 120 ms latency) instead "
                     "of motion capture; attitude criteria as hover-recovery, altitude within "
                     "2 m (the fix's 2 m vertical error moves the altitude through the baro "
-                    "bias state)",
+                    "bias state). Known to FAIL: the horizontal loop, tuned on motion "
+                    "capture, chases the 5 Hz fix's noise (tilts of 3-14 deg over 30 s)",
         default_duration_s=15.0,
         roll_rad=_R, pitch_rad=_P, yaw_rad=_Y,
         position_fix="gps",
