@@ -15,7 +15,7 @@ caches and TLB, sleeps again until the deadline. The tick still starts at a real
 ``clock_nanosleep(TIMER_ABSTIME)`` wake-up at the deadline; what changes is that this wake
 does not run cold. Measured on this 2-core VM (SCHED_FIFO 50, 500 Hz, 70 us of Python work
 per tick, plain and pre-woken ticks alternating in one process so that both see the same host
-noise; /tmp script in the issue 3 note): p99 wake-up latency 80-98 us plain against 39-43 us
+noise; tools/prewake_experiment.py): p99 wake-up latency 80-98 us plain against 39-43 us
 with 100-200 us of pre-wake; 30 us of pre-wake gives nothing (the first wake-up's own latency
 is about that). Cost: one more wake-up per tick (a few us of CPU). When a tick ends inside the
 pre-wake window, the first sleep returns at once.
