@@ -171,72 +171,7 @@ class HorizontalKf:
         if ratio > 1.0:
             self.rejected += 1
             return ratio
-        iS = 1.0 / S
-        k0 = c00 * iS
-        k1 = c01 * iS
-        kn1 = k1 * inn_n
-        ke1 = k1 * inn_e
-        dk = c01 * k1  # c01^2 / S
-        # The entry becomes the posterior at the validity time, so that a later fix valid
-        # before the next entry starts from a prior that already holds this one.
-        e[0] = t_valid_ns
-        e[1] = pn_m + k0 * inn_n
-        e[2] = vn_i + kn1
-        e[3] = pe_m + k0 * inn_e
-        e[4] = ve_i + ke1
-        e[5] = d_fix
-        e[7] = c00 - c00 * k0
-        e[8] = c01 - c00 * k1
-        e[9] = c11 - dk
-        self._last_valid_ns = t_valid_ns
-        # Correct the entries after the validity time (history a later fix is compared
-        # with), then the present state.
-        j = i
-        head = self._head
-        n = self._n
-        while j != head:
-            j += 1
-            if j == n:
-                j = 0
-            e = ring[j]
-            D = (e[0] - t_valid_ns) * 1e-9
-            kp = k0 + D * k1
-            e[1] += kp * inn_n
-            e[2] += kn1
-            e[3] += kp * inn_e
-            e[4] += ke1
-            u0 = c00 + D * c01
-            e[7] -= u0 * u0 * iS
-            e[8] -= u0 * k1
-            e[9] -= dk
-        D = (self.now_ns - t_valid_ns) * 1e-9
-        if D < 0.0:
-            D = 0.0
-        if i != head:
-            kp = k0 + D * k1
-            self.pn += kp * inn_n
-            self.vn += kn1
-            self.pe += kp * inn_e
-            self.ve += ke1
-            u0 = c00 + D * c01
-            p00 = self.p00 - u0 * u0 * iS
-            p01 = self.p01 - u0 * k1
-            p11 = self.p11 - dk
-        else:
-            # The fix is newer than the last entry (valid after the last cycle): the present
-            # state is that entry advanced to now; take the posterior and advance it.
-            _, pn_i, vn_i, pe_i, ve_i, _, _, p00, p01, p11 = e
-            self.pn = pn_i + vn_i * D
-            self.vn = vn_i
-            self.pe = pe_i + ve_i * D
-            self.ve = ve_i
-        # Guard against round-off making the covariance indefinite.
-        if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
-            p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
-            p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
-        self.p00 = p00
-        self.p01 = p01
-        self.p11 = p11
+        self._correct(i, t_valid_ns, dt_s, c00, c01, c11, c00, c01, S, inn_n, inn_e)
         return ratio
 
     def fuse_velocity(self, t_valid_ns: int, vel_n: float, vel_e: float, var: float) -> float:
@@ -271,23 +206,37 @@ class HorizontalKf:
         if not ratio <= 1.0:  # also a NaN component
             self.vel_rejected += 1
             return ratio
+        self._correct(i, t_valid_ns, dt_s, c00, c01, c11, c01, c11, S, inn_n, inn_e)
+        return ratio
+
+    def _correct(self, i: int, t_valid_ns: int, dt_s: float, c00: float, c01: float,
+                 c11: float, a: float, b: float, S: float, inn_n: float, inn_e: float) -> None:
+        """Apply an accepted update of ring entry ``i``, advanced by ``dt_s`` to the time of
+        validity (prior covariance ``c00, c01, c11``), to that entry, the newer entries and the
+        present state. ``(a, b) = P_m H^T``: ``(c00, c01)`` for a position, ``(c01, c11)`` for
+        a velocity; ``S`` the innovation variance, ``inn_n, inn_e`` the innovations."""
+        ring = self._ring
+        e = ring[i]
         iS = 1.0 / S
-        k0 = c01 * iS
-        k1 = c11 * iS
-        # The entry becomes the posterior at the validity time (see fuse_position).
+        k0 = a * iS
+        k1 = b * iS
+        kn1 = k1 * inn_n
+        ke1 = k1 * inn_e
+        dk = b * k1  # b^2 / S
+        # The entry becomes the posterior at the validity time, so that a later fix valid
+        # before the next entry starts from a prior that already holds this one.
         e[0] = t_valid_ns
         e[1] = e[1] + e[2] * dt_s + k0 * inn_n
-        e[2] = vn_m + k1 * inn_n
+        e[2] = e[2] + kn1
         e[3] = e[3] + e[4] * dt_s + k0 * inn_e
-        e[4] = ve_m + k1 * inn_e
+        e[4] = e[4] + ke1
         e[5] = e[5] + e[6] * dt_s
-        e[7] = c00 - c01 * k0
-        e[8] = c01 - c01 * k1
-        e[9] = c11 - c11 * k1
+        e[7] = c00 - a * k0
+        e[8] = c01 - a * k1
+        e[9] = c11 - dk
         self._last_valid_ns = t_valid_ns
-        kvn = k1 * inn_n
-        kve = k1 * inn_e
-        dk = c11 * k1  # c11^2 / S
+        # Correct the entries after the validity time (history a later fix is compared
+        # with), then the present state: u = Phi(D) (a, b) = (a + D b, b).
         j = i
         head = self._head
         n = self._n
@@ -297,12 +246,12 @@ class HorizontalKf:
                 j = 0
             e = ring[j]
             D = (e[0] - t_valid_ns) * 1e-9
-            u0 = c01 + D * c11
-            kp = u0 * iS
+            kp = k0 + D * k1
             e[1] += kp * inn_n
-            e[2] += kvn
+            e[2] += kn1
             e[3] += kp * inn_e
-            e[4] += kve
+            e[4] += ke1
+            u0 = a + D * b
             e[7] -= u0 * u0 * iS
             e[8] -= u0 * k1
             e[9] -= dk
@@ -310,25 +259,27 @@ class HorizontalKf:
         if D < 0.0:
             D = 0.0
         if i != head:
-            u0 = c01 + D * c11
-            kp = u0 * iS
+            kp = k0 + D * k1
             self.pn += kp * inn_n
-            self.vn += kvn
+            self.vn += kn1
             self.pe += kp * inn_e
-            self.ve += kve
+            self.ve += ke1
+            u0 = a + D * b
             p00 = self.p00 - u0 * u0 * iS
             p01 = self.p01 - u0 * k1
             p11 = self.p11 - dk
         else:
+            # The fix is newer than the last entry (valid after the last cycle): the present
+            # state is that entry advanced to now; take the posterior and advance it.
             _, pn_i, vn_i, pe_i, ve_i, _, _, p00, p01, p11 = e
             self.pn = pn_i + vn_i * D
             self.vn = vn_i
             self.pe = pe_i + ve_i * D
             self.ve = ve_i
+        # Guard against round-off making the covariance indefinite.
         if p00 < 1e-12 or p11 < 1e-12 or p01 * p01 >= p00 * p11:
             p00, p11 = max(p00, 1e-12), max(p11, 1e-12)
             p01 = math.copysign(0.999 * math.sqrt(p00 * p11), p01)
         self.p00 = p00
         self.p01 = p01
         self.p11 = p11
-        return ratio
