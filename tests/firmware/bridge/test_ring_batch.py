@@ -1,8 +1,6 @@
 """RingReader.read_batch: the same records, drops and stops as read(), a run at a time."""
 
-import multiprocessing as mp
-import os
-import struct
+from ring_lapping import PATTERN, lapping_writer
 
 from firmware.bridge.records import SPECS, Kind
 from firmware.bridge.ring import MASK, RingReader, RingWriter, ring_bytes
@@ -68,49 +66,20 @@ def test_overwritten_slots_in_a_run_are_dropped_torn_ones_counted():
     assert r.dropped == 2
 
 
-_PAT = struct.Struct("<HHq" + "q" * 60)
-
-
-def _hammer(path: str, cap: int, n: int) -> None:
-    import mmap
-
-    fd = os.open(path, os.O_RDWR)
-    m = mmap.mmap(fd, os.fstat(fd).st_size)
-    w = RingWriter.resume(m)
-    for i in range(n):
-        buf, off = w.slot_view()
-        _PAT.pack_into(buf, off, Kind.EVENT, i & 0xFFFF, i, *([i] * 60))
-        w.commit()
-
-
 def test_batch_reader_never_returns_a_torn_record(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """A writer process laps a small ring as fast as it can while this process reads whole
     runs: every record returned is whole (all 61 numbers equal), in increasing order, and
     every record is either returned or counted as dropped."""
-    import mmap
-
-    cap = 8
-    path = tmp_path / "torn"
-    with open(path, "wb") as f:
-        f.write(bytes(ring_bytes(cap)))
-    fd = os.open(path, os.O_RDWR)
-    m = mmap.mmap(fd, os.fstat(fd).st_size)
-    RingWriter(m, cap)
-    reader = RingReader(m)
     n = 200_000
-    p = mp.get_context("fork").Process(target=_hammer, args=(str(path), cap, n))
-    p.start()
     got, last = 0, -1
-    try:
+    with lapping_writer(tmp_path, 8, n) as (reader, p):
         while p.is_alive() or reader.pending():
             data, offs = reader.read_batch()
             for o in offs:
-                vals = _PAT.unpack_from(data, o)
+                vals = PATTERN.unpack_from(data, o)
                 assert len(set(vals[2:])) == 1, "torn record"
                 assert vals[2] > last
                 last = vals[2]
                 got += 1
-    finally:
-        p.join(30)
     assert got > 0 and got + reader.dropped == n
     print(f"read {got} whole records, {reader.dropped} overwritten, {reader.torn} raced")
