@@ -199,17 +199,13 @@ def test_parameter_change_applies_without_reset():
     assert angle_between(_q(est), q0) < math.radians(0.5)
 
 
-def test_no_net_allocation_per_tick():
-    """Nothing accumulates tick after tick. Measured over a second traced window after a first
-    one that refills the state buffer three times (64 nav cycles = 640 IMU ticks each): the
-    first window's growth is the bounded state (filters, buffer) now held in traced floats,
-    which depends on CPython's float free list, not an accumulation."""
+def _third_window_growth(est, samples, calls) -> int:  # type: ignore[no-untyped-def]
+    """Feed ``samples`` (``(kind, sample)``, ``calls[kind]`` the update) in three equal
+    windows, armed after the first; bytes traced memory grew over the third (the second
+    refills the bounded state, see test_no_net_allocation_per_tick)."""
     import tracemalloc
 
-    est = _est()
-    samples = list(still_stream(0.1, 0.0, 0.3, 12.0))
     st = EstimatorState()
-    calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro}
     third = len(samples) // 3
     for kind, s in samples[:third]:
         calls[kind](s)
@@ -225,7 +221,19 @@ def test_no_net_allocation_per_tick():
         est.output(st)
     after = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
-    assert after - before < 2048  # bytes over 2000 IMU ticks: nothing accumulates
+    return after - before
+
+
+def test_no_net_allocation_per_tick():
+    """Nothing accumulates tick after tick. Measured over a second traced window after a first
+    one that refills the state buffer three times (64 nav cycles = 640 IMU ticks each): the
+    first window's growth is the bounded state (filters, buffer) now held in traced floats,
+    which depends on CPython's float free list, not an accumulation."""
+    est = _est()
+    samples = list(still_stream(0.1, 0.0, 0.3, 12.0))
+    calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro}
+    growth = _third_window_growth(est, samples, calls)
+    assert growth < 2048  # bytes over 2000 IMU ticks: nothing accumulates
 
 
 def _gps_run(est, vel, seconds=3.0, outlier_at=None):
@@ -275,8 +283,6 @@ def test_fix_velocity_nan_skipped_fused_when_present_outlier_gated():
 
 def test_no_net_allocation_per_tick_with_gps_fixes():
     """As test_no_net_allocation_per_tick, with 5 Hz fixes carrying a velocity."""
-    import tracemalloc
-
     est = _est()
     samples = []
     for kind, s in still_stream(0.1, 0.0, 0.3, 12.0):
@@ -284,23 +290,8 @@ def test_no_net_allocation_per_tick_with_gps_fixes():
         if kind == "imu" and (s.timestamp_ns // STEP_NS) % 100 == 60:
             samples.append(("pos", PositionSample(s.timestamp_ns - 120_000_000, s.timestamp_ns,
                                                   4, 0.1, 0.2, 0.0, 1.0, 0.01, -0.02, 0.0)))
-    st = EstimatorState()
     calls = {"imu": est.update_imu, "mag": est.update_mag, "baro": est.update_baro,
              "pos": est.update_position}
-    third = len(samples) // 3
-    for kind, s in samples[:third]:
-        calls[kind](s)
-        est.output(st)
-    est.set_armed(True)
-    tracemalloc.start()
-    for kind, s in samples[third:2 * third]:
-        calls[kind](s)
-        est.output(st)
-    before = tracemalloc.get_traced_memory()[0]
-    for kind, s in samples[2 * third:]:
-        calls[kind](s)
-        est.output(st)
-    after = tracemalloc.get_traced_memory()[0]
-    tracemalloc.stop()
+    growth = _third_window_growth(est, samples, calls)
     assert est.horiz.vel_ratio > 0.0  # velocities were fused
-    assert after - before < 2048
+    assert growth < 2048
